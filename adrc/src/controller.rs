@@ -1,0 +1,324 @@
+//! The sampled controller: flat output and tracking errors from the measured
+//! angles, the control law (38), and the cascade observers (28), discretised as in
+//! ERRATA.md.
+
+use std::f64::consts::FRAC_PI_2;
+
+use serde::{Deserialize, Serialize};
+
+use crate::control::{ControlGains, ControlTuning};
+use crate::linearization::Linearization;
+use crate::observer::{Eso, EsoTuning, Luenberger, LuenbergerTuning, MAX_ESO_ORDER};
+use crate::params::PhysicalParams;
+use crate::trajectory::{ReferencePoint, Schedule};
+use crate::{ConfigError, ControllerError, StepError};
+
+/// t_k = k · T_s: the one formula by which every part of the project turns a sample
+/// index into a time, so that all paths to the controller see the same bits.
+#[inline]
+pub fn sample_instant(k: u64, sample_time: f64) -> f64 {
+    k as f64 * sample_time
+}
+
+/// How the continuous observers (28) are turned into a sampled algorithm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Discretisation {
+    /// ERRATA.md's reading (the default): at t_k read θ1, θ2; compute τ_k from the
+    /// current estimates; advance both observers by one explicit-Euler step of one
+    /// sample period with the inputs of t_k and τ_k.
+    #[default]
+    ForwardEuler,
+}
+
+/// Everything the controller is built from, except the reference schedule.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerConfig {
+    /// The controller's model of the Pendubot, used for Γ, the flat output and e_f2.
+    pub model: PhysicalParams,
+    /// Sample period [s] (the paper's 1 ms).
+    pub sample_time: f64,
+    /// Luenberger observer tuning (30).
+    pub luenberger: LuenbergerTuning,
+    /// ESO tuning (32)–(37).
+    pub eso: EsoTuning,
+    /// Control-law tuning (40).
+    pub control: ControlTuning,
+    /// Symmetric torque limit [N·m]: |τ1| ≤ limit. `None`: no limit. The ESO is fed
+    /// the limited torque (ERRATA.md).
+    pub torque_limit: Option<f64>,
+    /// Discretisation of the observers.
+    pub discretisation: Discretisation,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            model: PhysicalParams::default(),
+            sample_time: 1e-3,
+            luenberger: LuenbergerTuning::default(),
+            eso: EsoTuning::default(),
+            control: ControlTuning::default(),
+            torque_limit: None,
+            discretisation: Discretisation::ForwardEuler,
+        }
+    }
+}
+
+/// The measured angles at one sample [rad]: θ1 from the horizontal, θ2 of link 2
+/// relative to link 1 (ERRATA.md, "angles").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurement {
+    /// θ1 [rad]; upright is π/2.
+    pub theta1: f64,
+    /// θ2 [rad]; upright is 0.
+    pub theta2: f64,
+}
+
+/// What the controller produces at one sample.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Sample {
+    /// Torque τ1 on joint 1, after the torque limit [N·m].
+    pub tau1: f64,
+    /// Flat output f_δ (6) from the measured angles [rad].
+    pub flat_output: f64,
+    /// Reference f*(t_k) [rad].
+    pub flat_reference: f64,
+    /// Tracking error e_f0 = f_δ − f* (21) [rad].
+    pub tracking_error: f64,
+    /// ẑ_1, the ESO's estimate of the total disturbance ψ (23), as used for τ_k
+    /// [rad/s⁴].
+    pub disturbance_estimate: f64,
+}
+
+/// The controller's dynamic state: all that changes from sample to sample.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ControllerState {
+    /// Index k of the next sample; t_k = k · sample_time.
+    pub sample: u64,
+    /// Luenberger state [ê_f0, ê_f1].
+    pub luenberger: [f64; 2],
+    /// ESO state [ê_f2, ê_f3, ẑ_1, …, ẑ_m, 0, …].
+    pub eso: [f64; MAX_ESO_ORDER],
+}
+
+impl ControllerState {
+    /// Observers at rest, at sample 0: the experiment starts at rest on the
+    /// reference, so all estimates start at zero.
+    pub const INITIAL: Self = Self {
+        sample: 0,
+        luenberger: [0.0; 2],
+        eso: [0.0; MAX_ESO_ORDER],
+    };
+}
+
+/// The flatness-based cascade-ESO ADRC of the paper.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    config: ControllerConfig,
+    schedule: Schedule,
+    linearization: Linearization,
+    luenberger: Luenberger,
+    eso: Eso,
+    gains: ControlGains,
+    /// (β2+β3)/β2 of (6), from c_f.
+    flat_theta1: f64,
+    /// gβ5/β2 of (12), from c_f A².
+    flat_ddot: f64,
+    state: ControllerState,
+}
+
+impl Controller {
+    /// Builds the controller; every value of `config` and `schedule` is checked and
+    /// an error names the first bad one.
+    pub fn new(config: &ControllerConfig, schedule: Schedule) -> Result<Self, ControllerError> {
+        config.model.validate("controller.model")?;
+        let ts = config.sample_time;
+        if !(ts.is_finite() && ts > 0.0) {
+            return Err(ConfigError::new("controller.sample_time", "must be positive and finite", ts).into());
+        }
+        if let Some(limit) = config.torque_limit {
+            if !(limit > 0.0) {
+                return Err(ConfigError::new("controller.torque_limit", "must be positive", limit).into());
+            }
+        }
+        schedule.validate("trajectory")?;
+        let linearization = Linearization::new(&config.model)?;
+        let luenberger = Luenberger::new(&config.luenberger, "controller.luenberger")?;
+        let eso = Eso::new(&config.eso, 1.0 / linearization.gamma, "controller.eso")?;
+        let gains = ControlGains::new(&config.control, "controller.control")?;
+        Ok(Self {
+            flat_theta1: linearization.flat_theta1_coefficient(),
+            flat_ddot: linearization.flat_ddot_coefficient(),
+            config: config.clone(),
+            schedule,
+            linearization,
+            luenberger,
+            eso,
+            gains,
+            state: ControllerState::INITIAL,
+        })
+    }
+
+    /// The configuration the controller was built from.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
+    /// The reference schedule.
+    pub fn schedule(&self) -> &Schedule {
+        &self.schedule
+    }
+
+    /// The tangent linearisation of the controller's model.
+    pub fn linearization(&self) -> &Linearization {
+        &self.linearization
+    }
+
+    /// The Luenberger observer's gains.
+    pub fn luenberger(&self) -> &Luenberger {
+        &self.luenberger
+    }
+
+    /// The ESO's gains.
+    pub fn eso(&self) -> &Eso {
+        &self.eso
+    }
+
+    /// The control gains κ.
+    pub fn gains(&self) -> &ControlGains {
+        &self.gains
+    }
+
+    /// The dynamic state.
+    pub fn state(&self) -> &ControllerState {
+        &self.state
+    }
+
+    /// Replaces the dynamic state (e.g. one taken earlier with [`Self::state`]).
+    /// Fails, changing nothing, if a value is not finite or the ESO entries beyond
+    /// its order are not zero (a state of a differently configured controller).
+    pub fn set_state(&mut self, state: ControllerState) -> Result<(), StepError> {
+        let finite = state.luenberger.iter().chain(&state.eso).all(|v| v.is_finite());
+        let tail_clear = state.eso[self.eso.order()..].iter().all(|v| *v == 0.0);
+        if !(finite && tail_clear) {
+            return Err(StepError::InvalidState);
+        }
+        self.state = state;
+        Ok(())
+    }
+
+    /// Back to sample 0 with the observers at rest.
+    pub fn reset(&mut self) {
+        self.state = ControllerState::INITIAL;
+    }
+
+    /// Index k of the next sample.
+    pub fn sample_index(&self) -> u64 {
+        self.state.sample
+    }
+
+    /// t_k = k · sample_time of the next sample [s].
+    pub fn time(&self) -> f64 {
+        self.sample_time_of(self.state.sample)
+    }
+
+    /// t_k = k · sample_time: the one place where a sample index becomes a time, so
+    /// that every way of reaching the controller uses the same bits.
+    pub fn sample_time_of(&self, k: u64) -> f64 {
+        sample_instant(k, self.config.sample_time)
+    }
+
+    /// The scheduled reference at the next sample.
+    pub fn scheduled_reference(&self) -> ReferencePoint {
+        self.schedule.evaluate(self.time())
+    }
+
+    /// τ_k and the signals of this sample from the current estimates, without
+    /// advancing anything (the FMU's output before fmi2DoStep).
+    pub fn evaluate(&self, m: Measurement) -> Result<Sample, StepError> {
+        let r = self.scheduled_reference();
+        self.evaluate_with_reference(m, r.value(), r.second_derivative())
+    }
+
+    /// As [`Self::evaluate`], with f*(t_k) and f̈*(t_k) given by the caller.
+    pub fn evaluate_with_reference(
+        &self,
+        m: Measurement,
+        f_ref: f64,
+        f_ref_ddot: f64,
+    ) -> Result<Sample, StepError> {
+        Ok(self.compute(m, f_ref, f_ref_ddot)?.0)
+    }
+
+    /// One sample with the scheduled reference: τ_k from the current estimates,
+    /// then both observers advanced with τ_k. On error nothing changes.
+    pub fn step(&mut self, m: Measurement) -> Result<Sample, StepError> {
+        let r = self.scheduled_reference();
+        self.step_with_reference(m, r.value(), r.second_derivative())
+    }
+
+    /// As [`Self::step`], with f*(t_k) and f̈*(t_k) given by the caller (an external
+    /// reference).
+    pub fn step_with_reference(
+        &mut self,
+        m: Measurement,
+        f_ref: f64,
+        f_ref_ddot: f64,
+    ) -> Result<Sample, StepError> {
+        let (sample, e_f2) = self.compute(m, f_ref, f_ref_ddot)?;
+        let h = self.config.sample_time;
+        match self.config.discretisation {
+            Discretisation::ForwardEuler => {
+                self.luenberger
+                    .advance(&mut self.state.luenberger, sample.tracking_error, e_f2, h);
+                self.eso.advance(&mut self.state.eso, e_f2, sample.tau1, h);
+            }
+        }
+        self.state.sample += 1;
+        Ok(sample)
+    }
+
+    /// The sample's signals and e_f2.
+    fn compute(&self, m: Measurement, f_ref: f64, f_ref_ddot: f64) -> Result<(Sample, f64), StepError> {
+        for (name, value) in [("theta1", m.theta1), ("theta2", m.theta2)] {
+            if !value.is_finite() {
+                return Err(StepError::NonFiniteMeasurement { name, value });
+            }
+        }
+        for (name, value) in [("flat_reference", f_ref), ("flat_reference_ddot", f_ref_ddot)] {
+            if !value.is_finite() {
+                return Err(StepError::NonFiniteReference { name, value });
+            }
+        }
+        // Incremental angles about the upright equilibrium (Section II-B).
+        let d1 = m.theta1 - FRAC_PI_2;
+        let d2 = m.theta2;
+        // (6)/(10): f_δ; (21): e_f0; (26)/(12): e_f2 from positions only.
+        let flat_output = self.flat_theta1 * d1 + d2;
+        let e_f0 = flat_output - f_ref;
+        let e_f2 = self.flat_ddot * (d1 + d2) - f_ref_ddot;
+
+        let [_, e1_hat] = self.state.luenberger;
+        let (e3_hat, z1_hat) = (self.state.eso[1], self.state.eso[2]);
+        let demanded = self
+            .gains
+            .torque(self.linearization.gamma, e_f0, e1_hat, e_f2, e3_hat, z1_hat);
+        let tau1 = match self.config.torque_limit {
+            Some(limit) => demanded.clamp(-limit, limit),
+            None => demanded,
+        };
+        if !tau1.is_finite() {
+            return Err(StepError::NonFiniteTorque);
+        }
+        let sample = Sample {
+            tau1,
+            flat_output,
+            flat_reference: f_ref,
+            tracking_error: e_f0,
+            disturbance_estimate: z1_hat,
+        };
+        Ok((sample, e_f2))
+    }
+}

@@ -1,0 +1,134 @@
+//! # adrc — the controller core
+//!
+//! The flatness-based, cascade Extended State Observer ADRC for the Pendubot of
+//! Ramírez-Neria et al., "Active Disturbance Rejection Control for Reference
+//! Trajectory Tracking Tasks in the Pendubot System", IEEE Access 2021, read with
+//! the project's ERRATA.md. Pure computation: no I/O, no allocation per sample.
+//!
+//! - [`params`]: physical parameters and β1..β5 (Section II-A);
+//! - [`linearization`]: A, b, C_K, c_f and Γ of (4)–(20), computed numerically;
+//! - [`cra`]: characteristic ratio assignment (32)–(37);
+//! - [`observer`]: the Luenberger observer and the ESO of (28);
+//! - [`control`]: the gains (40) and the control law (38);
+//! - [`trajectory`]: rest-to-rest reference schedules (Section V);
+//! - [`controller`]: the sampled controller that ties them together.
+//!
+//! ```
+//! use adrc::{Controller, ControllerConfig, Measurement, Schedule};
+//! let config = ControllerConfig::default();
+//! let schedule = Schedule::paper(&config.model.betas());
+//! let mut controller = Controller::new(&config, schedule).unwrap();
+//! let sample = controller
+//!     .step(Measurement { theta1: std::f64::consts::FRAC_PI_2, theta2: 0.0 })
+//!     .unwrap();
+//! assert_eq!(sample.tau1, 0.0); // at rest on the reference
+//! ```
+
+pub mod control;
+pub mod controller;
+pub mod cra;
+pub mod linearization;
+pub mod observer;
+pub mod params;
+pub mod trajectory;
+
+pub use control::{ControlGains, ControlTuning};
+pub use controller::{
+    sample_instant, Controller, ControllerConfig, ControllerState, Discretisation, Measurement, Sample,
+};
+pub use cra::CraPolynomial;
+pub use linearization::Linearization;
+pub use observer::{Eso, EsoTuning, Luenberger, LuenbergerTuning, MAX_ESO_ORDER};
+pub use params::{Betas, PhysicalParams};
+pub use trajectory::{ReferencePoint, Schedule, Segment};
+
+use std::fmt;
+
+/// A configuration value that cannot be used; `key` names it (e.g.
+/// `controller.eso.alpha1`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfigError {
+    /// Dotted path of the offending key.
+    pub key: String,
+    /// What is wrong with it.
+    pub message: String,
+    /// The value that was given.
+    pub value: f64,
+}
+
+impl ConfigError {
+    /// An error about `key`.
+    pub fn new(key: impl Into<String>, message: &str, value: f64) -> Self {
+        Self {
+            key: key.into(),
+            message: message.to_owned(),
+            value,
+        }
+    }
+
+    /// The same error with `path.` put before its key.
+    pub fn within(mut self, path: &str) -> Self {
+        self.key = format!("{path}.{}", self.key);
+        self
+    }
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {} (got {})", self.key, self.message, self.value)
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+/// The model cannot be linearised into a flat system.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    /// The mass matrix at the equilibrium is singular.
+    #[error("the mass matrix M(q̄) is singular for these parameters")]
+    SingularMassMatrix,
+    /// The pair (A, b) of (4) is not controllable, so (4) has no flat output.
+    #[error("the linearised Pendubot is not controllable (reciprocal condition number of C_K {reciprocal_condition:e})")]
+    NotControllable {
+        /// σ_min/σ_max of C_K.
+        reciprocal_condition: f64,
+    },
+}
+
+/// The controller could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ControllerError {
+    /// A configuration value is out of range.
+    #[error("invalid configuration: {0}")]
+    Config(#[from] ConfigError),
+    /// The model has no flat tangent linearisation.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+}
+
+/// A sample was refused; the controller's state is as it was.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StepError {
+    /// A measured angle is NaN or infinite.
+    #[error("measurement {name} is not finite ({value})")]
+    NonFiniteMeasurement {
+        /// `theta1` or `theta2`.
+        name: &'static str,
+        /// The value received.
+        value: f64,
+    },
+    /// An externally given reference is NaN or infinite.
+    #[error("reference {name} is not finite ({value})")]
+    NonFiniteReference {
+        /// `flat_reference` or `flat_reference_ddot`.
+        name: &'static str,
+        /// The value received.
+        value: f64,
+    },
+    /// The control law gave a non-finite torque (the estimates have diverged).
+    #[error("the control law produced a non-finite torque; no torque is applied")]
+    NonFiniteTorque,
+    /// A state handed to `set_state` is not one this controller can take.
+    #[error("the controller state is not finite or does not fit this controller's ESO order")]
+    InvalidState,
+}

@@ -1,0 +1,167 @@
+//! The cascade observers of (28): a 2nd-order Luenberger observer for the chain
+//! (26) and an Extended State Observer for (27), each advanced by one explicit-Euler
+//! step per sample (ERRATA.md, "Discretisation").
+
+use serde::{Deserialize, Serialize};
+
+use crate::cra::CraPolynomial;
+use crate::ConfigError;
+
+/// Largest ESO order supported (2 + extended states). The state lives in a fixed
+/// array of this size so that a sample never allocates.
+pub const MAX_ESO_ORDER: usize = 16;
+
+/// Tuning of the Luenberger observer (30): s² + 2ζ_o ω_o s + ω_o².
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LuenbergerTuning {
+    /// Damping ratio ζ_o.
+    pub zeta_o: f64,
+    /// Natural frequency ω_o [rad/s].
+    pub omega_o: f64,
+}
+
+impl Default for LuenbergerTuning {
+    /// The paper's tuning: ζ_o = 2, ω_o = 20.
+    fn default() -> Self {
+        Self {
+            zeta_o: 2.0,
+            omega_o: 20.0,
+        }
+    }
+}
+
+/// Tuning of the ESO by characteristic ratio assignment (32)–(37).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EsoTuning {
+    /// Number of extended states z_1..z_m (the paper's 6). The ESO's order is m + 2.
+    pub extended_states: usize,
+    /// Generalised time constant T = a_1/a_0 (35).
+    #[serde(rename = "T")]
+    pub t: f64,
+    /// a_0 of (35).
+    pub a0: f64,
+    /// First characteristic ratio α_1 (33), > 2.
+    pub alpha1: f64,
+}
+
+impl Default for EsoTuning {
+    /// The paper's tuning: n = 8 (6 extended states), T = 10, a0 = 4, α1 = 4.4.
+    fn default() -> Self {
+        Self {
+            extended_states: 6,
+            t: 10.0,
+            a0: 4.0,
+            alpha1: 4.4,
+        }
+    }
+}
+
+impl EsoTuning {
+    /// The order n = m + 2 of the ESO (8 for the paper).
+    pub fn order(&self) -> usize {
+        self.extended_states + 2
+    }
+}
+
+/// The Luenberger observer of (28), first two lines, for ê_f0 and ê_f1.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Luenberger {
+    /// γ_0 = ω_o² (30).
+    pub gamma0: f64,
+    /// γ_1 = 2ζ_oω_o (30).
+    pub gamma1: f64,
+}
+
+impl Luenberger {
+    /// Gains from (30). `path` prefixes the key of a configuration error.
+    pub fn new(tuning: &LuenbergerTuning, path: &str) -> Result<Self, ConfigError> {
+        for (name, v) in [("zeta_o", tuning.zeta_o), ("omega_o", tuning.omega_o)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ConfigError::new(
+                    format!("{path}.{name}"),
+                    "must be positive and finite",
+                    v,
+                ));
+            }
+        }
+        Ok(Self {
+            gamma0: tuning.omega_o * tuning.omega_o,
+            gamma1: 2.0 * tuning.zeta_o * tuning.omega_o,
+        })
+    }
+
+    /// One explicit-Euler step of length `h` of
+    /// d/dt ê_f0 = ê_f1 + γ1 (e_f0 − ê_f0),
+    /// d/dt ê_f1 = e_f2 + γ0 (e_f0 − ê_f0)        (28, lines 1–2; ERRATA.md)
+    /// with the measured e_f0 and e_f2 of this sample.
+    #[inline]
+    pub fn advance(&self, state: &mut [f64; 2], e_f0: f64, e_f2: f64, h: f64) {
+        let [e0_hat, e1_hat] = *state;
+        let innovation = e_f0 - e0_hat;
+        state[0] = e0_hat + h * (e1_hat + self.gamma1 * innovation);
+        state[1] = e1_hat + h * (e_f2 + self.gamma0 * innovation);
+    }
+}
+
+/// The Extended State Observer of (28), lines 3–6, with state
+/// [ê_f2, ê_f3, ẑ_1, …, ẑ_m].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Eso {
+    order: usize,
+    /// λ_0..λ_{n−1} of (37), lowest power first; unused tail entries are zero.
+    lambda: [f64; MAX_ESO_ORDER],
+    /// 1/Γ: the input gain of the chain (23).
+    input_gain: f64,
+}
+
+impl Eso {
+    /// Gains by characteristic ratio assignment; `input_gain` is 1/Γ. `path`
+    /// prefixes the key of a configuration error.
+    pub fn new(tuning: &EsoTuning, input_gain: f64, path: &str) -> Result<Self, ConfigError> {
+        let max_extended = MAX_ESO_ORDER - 2;
+        if tuning.extended_states == 0 || tuning.extended_states > max_extended {
+            return Err(ConfigError::new(
+                format!("{path}.extended_states"),
+                &format!("must be between 1 and {max_extended}"),
+                tuning.extended_states as f64,
+            ));
+        }
+        let poly = CraPolynomial::new(tuning.order(), tuning.t, tuning.a0, tuning.alpha1)
+            .map_err(|e| e.within(path))?;
+        let mut lambda = [0.0; MAX_ESO_ORDER];
+        lambda[..tuning.order()].copy_from_slice(&poly.monic_gains());
+        Ok(Self {
+            order: tuning.order(),
+            lambda,
+            input_gain,
+        })
+    }
+
+    /// The order n of the ESO (number of states).
+    pub fn order(&self) -> usize {
+        self.order
+    }
+
+    /// The gains λ_0..λ_{n−1} (37).
+    pub fn gains(&self) -> &[f64] {
+        &self.lambda[..self.order]
+    }
+
+    /// One explicit-Euler step of length `h` of (28), lines 3–6:
+    /// d/dt ê_f2 = ê_f3 + λ_{n−1} ẽ,
+    /// d/dt ê_f3 = τ/Γ + ẑ_1 + λ_{n−2} ẽ,
+    /// d/dt ẑ_i = ẑ_{i+1} + λ_{n−2−i} ẽ (i = 1..m−1),   d/dt ẑ_m = λ_0 ẽ,
+    /// with ẽ = e_f2 − ê_f2 and τ the torque applied in this sample.
+    #[inline]
+    pub fn advance(&self, state: &mut [f64; MAX_ESO_ORDER], e_f2: f64, tau: f64, h: f64) {
+        let n = self.order;
+        let innovation = e_f2 - state[0];
+        for i in 0..n {
+            let next = if i + 1 < n { state[i + 1] } else { 0.0 };
+            let input = if i == 1 { self.input_gain * tau } else { 0.0 };
+            state[i] += h * (next + input + self.lambda[n - 1 - i] * innovation);
+        }
+    }
+}
