@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Every test: formatting, lints, the Rust tests of the workspace, and the Python
+# tests in tests/python. Installs what is missing first (scripts/setup.sh).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+
+echo "== cargo fmt --check"
+cargo fmt --all -- --check
+echo "== cargo clippy"
+cargo clippy --workspace --all-targets --locked -- -D warnings
+echo "== cargo test"
+cargo test --workspace --locked
+echo "== cargo doc"
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked -q
+
+echo "== pytest tests/python"
+set +e
+.venv/bin/python -m pytest -q tests/python
+status=$?
+set -e
+# pytest exits 5 when it collects no test: that is a failure here too.
+exit $status
