@@ -1,0 +1,133 @@
+//! `pendubot-adrc-service`: serves ADRC controller instances in lockstep over
+//! zenoh or iceoryx2 (protocol v1, docs/PROTOCOL.md) until SIGINT or SIGTERM.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use clap::{Parser, ValueEnum};
+use service::iceoryx2_server::Iceoryx2Server;
+use service::iox::Iceoryx2Options;
+use service::zenoh_config::{ZenohOptions, DEFAULT_ENDPOINT};
+use service::zenoh_server::ZenohServer;
+
+/// The transports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum TransportKind {
+    /// zenoh: network (TCP, Unix sockets).
+    Zenoh,
+    /// iceoryx2: zero-copy shared memory on this host.
+    Iceoryx2,
+}
+
+/// Serves the ADRC of the Pendubot in lockstep: plants send the measurement of
+/// sample k, the service answers the torque of sample k.
+#[derive(Debug, Parser)]
+#[command(name = "pendubot-adrc-service", version)]
+struct Args {
+    /// Transport to serve on.
+    #[arg(long, value_enum)]
+    transport: TransportKind,
+    /// Instance name (repeat for several instances, each with its own session).
+    #[arg(long = "instance", required = true)]
+    instances: Vec<String>,
+    /// zenoh endpoint to listen on, repeatable (default tcp/127.0.0.1:7447 unless
+    /// --config is given).
+    #[arg(long)]
+    listen: Vec<String>,
+    /// zenoh endpoint to connect to (e.g. a router), repeatable.
+    #[arg(long)]
+    connect: Vec<String>,
+    /// zenoh JSON5 configuration file, applied before --listen/--connect.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Turn zenoh multicast scouting on (off by default).
+    #[arg(long)]
+    multicast_scouting: bool,
+    /// Free a session whose client has been silent this long [s].
+    #[arg(long, default_value_t = 5.0)]
+    session_timeout: f64,
+    /// iceoryx2 prefix of every shared-memory file (keep unrelated setups apart).
+    #[arg(long)]
+    iceoryx2_prefix: Option<String>,
+    /// iceoryx2: spin instead of blocking (lowest latency, one core per instance).
+    #[arg(long)]
+    busy_poll: bool,
+}
+
+fn run(args: Args) -> Result<(), String> {
+    if !(args.session_timeout.is_finite() && args.session_timeout > 0.0) {
+        return Err(format!(
+            "--session-timeout must be positive, got {}",
+            args.session_timeout
+        ));
+    }
+    let timeout = Duration::from_secs_f64(args.session_timeout);
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
+        .map_err(|e| format!("cannot install the signal handler: {e}"))?;
+    let list = args.instances.join(", ");
+    match args.transport {
+        TransportKind::Zenoh => {
+            let mut listen = args.listen.clone();
+            if listen.is_empty() && args.config.is_none() {
+                listen.push(DEFAULT_ENDPOINT.to_owned());
+            }
+            let options = ZenohOptions {
+                config_file: args.config.clone(),
+                listen: listen.clone(),
+                connect: args.connect.clone(),
+                multicast_scouting: args.multicast_scouting,
+            };
+            let server = ZenohServer::start(&options, &args.instances, timeout).map_err(|e| e.to_string())?;
+            println!(
+                "pendubot-adrc-service: serving {list} over zenoh on {listen:?} (zid {})",
+                server.zid()
+            );
+            while !stop.load(Ordering::SeqCst) {
+                std::thread::sleep(Duration::from_millis(50));
+                server.housekeeping();
+            }
+            server.shutdown().map_err(|e| e.to_string())?;
+        }
+        TransportKind::Iceoryx2 => {
+            let options = Iceoryx2Options {
+                prefix: args.iceoryx2_prefix.clone(),
+                busy_poll: args.busy_poll,
+            };
+            let server =
+                Iceoryx2Server::start(&options, &args.instances, timeout).map_err(|e| e.to_string())?;
+            println!("pendubot-adrc-service: serving {list} over iceoryx2");
+            while !stop.load(Ordering::SeqCst) {
+                std::thread::sleep(Duration::from_millis(50));
+                if !server.is_serving() {
+                    break;
+                }
+            }
+            server.shutdown().map_err(|e| e.to_string())?;
+        }
+    }
+    println!("pendubot-adrc-service: closed");
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let args = Args::parse();
+    match run(args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("pendubot-adrc-service: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

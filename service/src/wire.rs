@@ -1,0 +1,287 @@
+//! The wire types of protocol v1 (docs/PROTOCOL.md), declared once here.
+//!
+//! Both are `#[repr(C)]` structs of 8-byte fields, so their in-memory layout on a
+//! little-endian machine is the wire layout. Over zenoh they are encoded with serde
+//! and postcard, the integers as fixed-width little-endian (`postcard::fixint::le`;
+//! postcard writes `f64` as 8 little-endian bytes), which gives exactly the
+//! documented bytes. Over iceoryx2 the same structs travel zero-copy
+//! ([`ZeroCopySend`] with explicit type names).
+
+use iceoryx2::prelude::ZeroCopySend;
+use serde::{Deserialize, Serialize};
+
+use crate::status::Status;
+
+/// The protocol version this crate speaks (the `v1` of the key expressions).
+pub const PROTOCOL_VERSION: u64 = 1;
+/// Size of a step request on the wire [bytes].
+pub const STEP_REQUEST_LEN: usize = 32;
+/// Size of a step reply on the wire [bytes].
+pub const STEP_REPLY_LEN: usize = 56;
+/// The `seq` of a reply to a request too short or too long to read a `seq` from.
+pub const SEQ_UNKNOWN: u64 = u64::MAX;
+
+/// A step request: the measurement of sample `seq` (32 bytes).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, ZeroCopySend)]
+#[type_name("pendubot_adrc_v1::StepRequest")]
+#[repr(C)]
+pub struct StepRequest {
+    /// Sample index k: 0, 1, 2, ... after a reset (bytes 0..8, u64).
+    #[serde(with = "postcard::fixint::le")]
+    pub seq: u64,
+    /// t_k = k × sample_time [s] (bytes 8..16, f64).
+    pub t: f64,
+    /// Measured θ1 [rad], from the horizontal; upright is π/2 (bytes 16..24, f64).
+    pub theta1: f64,
+    /// Measured θ2 [rad], link 2 relative to link 1 (bytes 24..32, f64).
+    pub theta2: f64,
+}
+
+/// A step reply: the controller's answer for sample `seq` (56 bytes).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, ZeroCopySend)]
+#[type_name("pendubot_adrc_v1::StepReply")]
+#[repr(C)]
+pub struct StepReply {
+    /// The request's `seq`, or [`SEQ_UNKNOWN`] (bytes 0..8, u64).
+    #[serde(with = "postcard::fixint::le")]
+    pub seq: u64,
+    /// A [`Status`] code; 0 is success (bytes 8..16, u64).
+    #[serde(with = "postcard::fixint::le")]
+    pub status: u64,
+    /// Torque τ1 [N·m]; 0 unless status is 0 (bytes 16..24, f64).
+    pub tau1: f64,
+    /// Flat output f_δ [rad] (bytes 24..32, f64).
+    pub flat_output: f64,
+    /// Reference f*(t_k) [rad] (bytes 32..40, f64).
+    pub flat_reference: f64,
+    /// Tracking error e_f0 = f_δ − f* [rad] (bytes 40..48, f64).
+    pub tracking_error: f64,
+    /// ẑ1, the ESO's total-disturbance estimate [rad/s⁴] (bytes 48..56, f64).
+    pub disturbance_estimate: f64,
+}
+
+const _: () = assert!(std::mem::size_of::<StepRequest>() == STEP_REQUEST_LEN);
+const _: () = assert!(std::mem::size_of::<StepReply>() == STEP_REPLY_LEN);
+
+impl StepRequest {
+    /// The 32 wire bytes.
+    pub fn encode(&self) -> [u8; STEP_REQUEST_LEN] {
+        let mut out = [0u8; STEP_REQUEST_LEN];
+        let used = postcard::to_slice(self, &mut out)
+            .expect("a step request is 32 bytes")
+            .len();
+        debug_assert_eq!(used, STEP_REQUEST_LEN);
+        out
+    }
+
+    /// Reads a request; `Err(BadLength)` unless `bytes` is exactly 32 bytes.
+    pub fn decode(bytes: &[u8]) -> Result<Self, Status> {
+        if bytes.len() != STEP_REQUEST_LEN {
+            return Err(Status::BadLength);
+        }
+        postcard::from_bytes(bytes).map_err(|_| Status::BadLength)
+    }
+}
+
+impl StepReply {
+    /// An error reply: τ = 0 and every signal 0.
+    pub fn error(seq: u64, status: Status) -> Self {
+        Self {
+            seq,
+            status: status.code(),
+            ..Self::default()
+        }
+    }
+
+    /// The 56 wire bytes.
+    pub fn encode(&self) -> [u8; STEP_REPLY_LEN] {
+        let mut out = [0u8; STEP_REPLY_LEN];
+        let used = postcard::to_slice(self, &mut out)
+            .expect("a step reply is 56 bytes")
+            .len();
+        debug_assert_eq!(used, STEP_REPLY_LEN);
+        out
+    }
+
+    /// Reads a reply; `None` unless `bytes` is exactly 56 bytes.
+    pub fn decode(bytes: &[u8]) -> Option<Self> {
+        if bytes.len() != STEP_REPLY_LEN {
+            return None;
+        }
+        postcard::from_bytes(bytes).ok()
+    }
+
+    /// The status, `None` for a code this version does not know.
+    pub fn status(&self) -> Option<Status> {
+        Status::from_code(self.status)
+    }
+}
+
+/// A reset reply: `status: u64` little-endian, then a UTF-8 message (docs/PROTOCOL.md).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ResetReply {
+    /// A [`Status`] code.
+    pub status: u64,
+    /// What happened, for people.
+    pub message: String,
+}
+
+impl ResetReply {
+    /// A reply with `status` and `message`.
+    pub fn new(status: Status, message: impl Into<String>) -> Self {
+        Self {
+            status: status.code(),
+            message: message.into(),
+        }
+    }
+
+    /// The wire bytes: 8 bytes of status, then the message.
+    pub fn encode(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(8 + self.message.len());
+        out.extend_from_slice(&self.status.to_le_bytes());
+        out.extend_from_slice(self.message.as_bytes());
+        out
+    }
+
+    /// Reads a reply; `None` if it is shorter than 8 bytes or the message is not UTF-8.
+    pub fn decode(bytes: &[u8]) -> Option<Self> {
+        let (head, text) = bytes.split_at_checked(8)?;
+        Some(Self {
+            status: u64::from_le_bytes(head.try_into().ok()?),
+            message: String::from_utf8(text.to_vec()).ok()?,
+        })
+    }
+}
+
+/// Names of the endpoints of one instance, the same under both transports.
+pub mod names {
+    /// The common prefix of every key expression and service name of protocol v1.
+    pub const PREFIX: &str = "pendubot/adrc/v1";
+
+    /// `pendubot/adrc/v1/<instance>/step`.
+    pub fn step(instance: &str) -> String {
+        format!("{PREFIX}/{instance}/step")
+    }
+
+    /// `pendubot/adrc/v1/<instance>/reset`.
+    pub fn reset(instance: &str) -> String {
+        format!("{PREFIX}/{instance}/reset")
+    }
+
+    /// `pendubot/adrc/v1/<instance>/alive` (zenoh liveliness token).
+    pub fn alive(instance: &str) -> String {
+        format!("{PREFIX}/{instance}/alive")
+    }
+
+    /// Checks an instance name: 1 to 64 characters of `A-Z a-z 0-9 _ -`, so that it
+    /// is one plain chunk of a key expression and of an iceoryx2 service name.
+    pub fn validate_instance(name: &str) -> Result<(), String> {
+        let ok = !name.is_empty()
+            && name.len() <= 64
+            && name
+                .bytes()
+                .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
+        if ok {
+            Ok(())
+        } else {
+            Err(format!(
+                "invalid instance name {name:?}: use 1 to 64 characters of A-Z, a-z, 0-9, '_' and '-'"
+            ))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hand_built(fields: &[[u8; 8]]) -> Vec<u8> {
+        fields.iter().flatten().copied().collect()
+    }
+
+    #[test]
+    fn step_request_is_the_documented_32_bytes() {
+        let r = StepRequest {
+            seq: 0x0102_0304_0506_0708,
+            t: 1.5,
+            theta1: -2.25,
+            theta2: f64::MIN_POSITIVE,
+        };
+        let want = hand_built(&[
+            [8, 7, 6, 5, 4, 3, 2, 1],
+            1.5f64.to_le_bytes(),
+            (-2.25f64).to_le_bytes(),
+            f64::MIN_POSITIVE.to_le_bytes(),
+        ]);
+        assert_eq!(r.encode().as_slice(), want.as_slice());
+        assert_eq!(StepRequest::decode(&want), Ok(r));
+        // A large seq stays 8 bytes (no varint).
+        let big = StepRequest { seq: u64::MAX, ..r };
+        assert_eq!(&big.encode()[..8], &[0xff; 8]);
+    }
+
+    #[test]
+    fn step_reply_is_the_documented_56_bytes() {
+        let r = StepReply {
+            seq: 300,
+            status: 4,
+            tau1: 0.125,
+            flat_output: -1.0,
+            flat_reference: 2.0,
+            tracking_error: -3.0,
+            disturbance_estimate: 1e300,
+        };
+        let want = hand_built(&[
+            300u64.to_le_bytes(),
+            4u64.to_le_bytes(),
+            0.125f64.to_le_bytes(),
+            (-1.0f64).to_le_bytes(),
+            2.0f64.to_le_bytes(),
+            (-3.0f64).to_le_bytes(),
+            1e300f64.to_le_bytes(),
+        ]);
+        assert_eq!(r.encode().as_slice(), want.as_slice());
+        assert_eq!(StepReply::decode(&want), Some(r));
+    }
+
+    #[test]
+    fn in_memory_layout_is_the_wire_layout() {
+        let r = StepRequest {
+            seq: 7,
+            t: 0.007,
+            theta1: 1.0,
+            theta2: -1.0,
+        };
+        // SAFETY: StepRequest is repr(C) of four 8-byte plain fields, no padding.
+        let raw: [u8; 32] = unsafe { std::mem::transmute(r) };
+        if cfg!(target_endian = "little") {
+            assert_eq!(raw, r.encode());
+        }
+    }
+
+    #[test]
+    fn wrong_lengths_are_refused() {
+        for n in [0, 1, 31, 33, 64] {
+            assert_eq!(StepRequest::decode(&vec![0u8; n]), Err(Status::BadLength));
+        }
+        assert_eq!(StepReply::decode(&[0u8; 55]), None);
+    }
+
+    #[test]
+    fn reset_reply_round_trips() {
+        let r = ResetReply::new(Status::InvalidParameters, "controller.eso.alpha1: must be > 2");
+        let bytes = r.encode();
+        assert_eq!(&bytes[..8], &9u64.to_le_bytes());
+        assert_eq!(ResetReply::decode(&bytes), Some(r));
+        assert_eq!(ResetReply::decode(&[1, 2, 3]), None);
+    }
+
+    #[test]
+    fn instance_names() {
+        assert!(names::validate_instance("rig-1_a").is_ok());
+        for bad in ["", "a/b", "a*", "x y", "$a", &"x".repeat(65)] {
+            assert!(names::validate_instance(bad).is_err(), "{bad}");
+        }
+        assert_eq!(names::step("a"), "pendubot/adrc/v1/a/step");
+    }
+}

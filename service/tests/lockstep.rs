@@ -1,0 +1,109 @@
+//! The service gives the in-process torques to the bit, over both transports,
+//! for several instances of one server at once.
+
+mod common;
+
+use std::time::Duration;
+
+use adrc::{ControllerConfig, Schedule};
+use common::{assert_iceoryx2_clean, Link, Server, Target};
+use plant::ExperimentConfig;
+use service::ResetParameters;
+
+const TIMEOUT: Duration = Duration::from_secs(5);
+
+fn short_experiment(seconds: f64) -> ExperimentConfig {
+    let mut config = ExperimentConfig::default();
+    config.experiment.duration = seconds;
+    config
+}
+
+fn assert_same_trace(a: &plant::Trace, b: &plant::Trace) {
+    assert_eq!(a.rows.len(), b.rows.len());
+    for (x, y) in a.rows.iter().zip(&b.rows) {
+        assert_eq!(format!("{x:?}"), format!("{y:?}"));
+        assert_eq!(x.tau1.to_bits(), y.tau1.to_bits(), "t = {}", x.t);
+        assert_eq!(x.disturbance_estimate.to_bits(), y.disturbance_estimate.to_bits());
+    }
+}
+
+fn experiment_matches_inproc(target: Target) {
+    let config = short_experiment(8.0);
+    let inproc = plant::run(&config, &mut plant::InProcess(config.controller().unwrap())).unwrap();
+    let server = Server::start(&target, &["rig"], &[]);
+    let mut client = target.client("rig", TIMEOUT);
+    client.reset(&ResetParameters::default()).unwrap();
+    let remote = plant::run(&config, &mut Link(client)).unwrap();
+    assert_same_trace(&inproc.trace, &remote.trace);
+    let (status, rest) = server.terminate();
+    assert!(status.success(), "{status:?}");
+    assert!(rest.iter().any(|l| l.contains("closed")), "{rest:?}");
+}
+
+#[test]
+fn zenoh_experiment_is_bit_identical_to_inproc() {
+    experiment_matches_inproc(Target::zenoh());
+}
+
+#[test]
+fn iceoryx2_experiment_is_bit_identical_to_inproc() {
+    let target = Target::iceoryx2();
+    experiment_matches_inproc(target.clone());
+    let Target::Iceoryx2(prefix) = target else {
+        unreachable!()
+    };
+    assert_iceoryx2_clean(&prefix);
+}
+
+/// Two instances of one server, with different parameters, stepped alternately:
+/// each gives its own in-process controller's torques.
+fn instances_never_mix(target: Target) {
+    let server = Server::start(&target, &["a", "b"], &[]);
+    let mut config_b = ControllerConfig::default();
+    config_b.control.omega_c = 5.0;
+    let schedule_b = Schedule::constant(0.05);
+    let params_b = ResetParameters {
+        version: Some(1),
+        controller: Some(config_b.clone()),
+        trajectory: Some(schedule_b.clone()),
+    };
+    let default = ControllerConfig::default();
+    let mut ref_a = adrc::Controller::new(&default, Schedule::paper(&default.model.betas())).unwrap();
+    let mut ref_b = adrc::Controller::new(&config_b, schedule_b).unwrap();
+    let mut a = target.client("a", TIMEOUT);
+    let mut b = target.client("b", TIMEOUT);
+    a.reset(&ResetParameters::default()).unwrap();
+    b.reset(&params_b).unwrap();
+    for k in 0..2000u64 {
+        let t = adrc::sample_instant(k, 1e-3);
+        let (th1, th2) = (
+            1.57 + 0.01 * (k as f64 * 1e-3).sin(),
+            0.02 * (k as f64 * 2e-3).cos(),
+        );
+        let m = adrc::Measurement {
+            theta1: th1,
+            theta2: th2,
+        };
+        let ra = a.step(k, t, th1, th2).unwrap();
+        let rb = b.step(k, t, th1, th2).unwrap();
+        assert_eq!(ra.tau1.to_bits(), ref_a.step(m).unwrap().tau1.to_bits());
+        assert_eq!(rb.tau1.to_bits(), ref_b.step(m).unwrap().tau1.to_bits());
+    }
+    let (status, _) = server.terminate();
+    assert!(status.success());
+}
+
+#[test]
+fn zenoh_instances_never_mix() {
+    instances_never_mix(Target::zenoh());
+}
+
+#[test]
+fn iceoryx2_instances_never_mix() {
+    let target = Target::iceoryx2();
+    instances_never_mix(target.clone());
+    let Target::Iceoryx2(prefix) = target else {
+        unreachable!()
+    };
+    assert_iceoryx2_clean(&prefix);
+}
