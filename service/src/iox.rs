@@ -61,7 +61,7 @@ pub fn ierr(context: &str) -> impl Fn(&dyn std::fmt::Debug) -> IoxError + '_ {
 impl Iceoryx2Options {
     /// The iceoryx2 configuration.
     pub fn config(&self) -> Result<Config, IoxError> {
-        let mut config = Config::global_config().clone();
+        let mut config = Config::default();
         if let Some(prefix) = &self.prefix {
             config.global.prefix = FileName::new(prefix.as_bytes())
                 .map_err(|e| IoxError(format!("invalid iceoryx2 prefix {prefix:?}: {e:?}")))?;
