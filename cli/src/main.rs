@@ -1,0 +1,100 @@
+//! `pendubot`: runs the paper's experiment (Section V, ERRATA.md) with the bundled
+//! plant driving the controller in lockstep, and writes `trace.csv`,
+//! `metrics.json` and plots.
+
+mod config;
+mod link;
+mod output;
+mod plots;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+use link::LinkArgs;
+
+/// The Pendubot ADRC experiment.
+#[derive(Debug, Parser)]
+#[command(name = "pendubot", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run the experiment and write trace.csv, metrics.json and plots.
+    Run(RunArgs),
+    /// Print every parameter of `--config` with its default, as TOML.
+    Config,
+}
+
+#[derive(Debug, clap::Args)]
+struct RunArgs {
+    /// Directory for trace.csv, metrics.json and the plots.
+    #[arg(long, default_value = "out/paper")]
+    out: PathBuf,
+    /// Print the metrics as JSON on stdout instead of the summary table.
+    #[arg(long)]
+    json: bool,
+    /// Simulated time [s] (default: the configuration's, 50 s).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Run without the disturbance pulses on link 2.
+    #[arg(long)]
+    no_disturbance: bool,
+    /// TOML file with any parameter of plant, sensor, controller, trajectory and
+    /// experiment (`pendubot config` prints them all with their defaults).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Skip the PNG plots.
+    #[arg(long)]
+    no_plots: bool,
+    #[command(flatten)]
+    link: LinkArgs,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run(args) => run(&args),
+        Command::Config => {
+            print!("{}", config::defaults_toml());
+            Ok(())
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) => {
+            eprintln!("pendubot: {message}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: &RunArgs) -> Result<(), String> {
+    let mut experiment = match &args.config {
+        Some(path) => config::load(path)?,
+        None => plant::ExperimentConfig::default(),
+    };
+    if let Some(duration) = args.duration {
+        experiment.experiment.duration = duration;
+    }
+    if args.no_disturbance {
+        experiment.experiment.disturbances.clear();
+    }
+    // Every value is checked before anything runs or is written.
+    experiment.validate().map_err(|e| e.to_string())?;
+
+    let mut link = link::open(&args.link, &experiment)?;
+    let result = plant::run(&experiment, link.as_mut()).map_err(|e| e.to_string())?;
+
+    output::write_all(&args.out, &result, !args.no_plots)?;
+    if args.json {
+        println!("{}", output::metrics_json(&result.metrics));
+    } else {
+        output::print_summary(&args.out, &result, &link.report());
+    }
+    Ok(())
+}
