@@ -139,7 +139,7 @@ impl Controller {
             return Err(ConfigError::new("controller.sample_time", "must be positive and finite", ts).into());
         }
         if let Some(limit) = config.torque_limit {
-            if !(limit > 0.0) {
+            if limit.is_nan() || limit <= 0.0 {
                 return Err(ConfigError::new("controller.torque_limit", "must be positive", limit).into());
             }
         }

@@ -26,10 +26,11 @@ pub struct PlantConfig {
     pub initial_state: State,
 }
 
-/// Default RK4 sub-steps per 1 ms sample. With 10 the integration error against a
-/// run ten times finer stays far below 1e-9 rad over the experiment (a test checks
-/// it) at about a microsecond per sample (BENCHMARKS.md).
-pub const DEFAULT_SUBSTEPS: u32 = 10;
+/// Default RK4 sub-steps per 1 ms sample. With 4 the angles differ from a run with
+/// ten times as many sub-steps by about 1e-12 rad over the experiment (the test
+/// requires < 1e-9), and the energy of a free swing drifts by about 6e-12 in 10 s;
+/// BENCHMARKS.md gives the cost of each choice.
+pub const DEFAULT_SUBSTEPS: u32 = 4;
 
 impl Default for PlantConfig {
     fn default() -> Self {
@@ -77,7 +78,7 @@ impl PlantConfig {
             ));
         }
         if let Some(limit) = self.torque_limit {
-            if !(limit > 0.0) {
+            if limit.is_nan() || limit <= 0.0 {
                 return Err(ConfigError::new(
                     format!("{path}.torque_limit"),
                     "must be positive",
