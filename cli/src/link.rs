@@ -8,6 +8,10 @@ use plant::{ControllerLink, ExperimentConfig, InProcess};
 pub enum ControllerKind {
     /// The controller core in this process (the reference).
     Inproc,
+    /// A running `pendubot-adrc-service --transport zenoh` (network).
+    Zenoh,
+    /// A running `pendubot-adrc-service --transport iceoryx2` (same host, zero-copy).
+    Iceoryx2,
 }
 
 /// The command-line options that choose and reach the controller.
@@ -16,6 +20,8 @@ pub struct LinkArgs {
     /// How the plant reaches the controller.
     #[arg(long, value_enum, default_value_t = ControllerKind::Inproc)]
     pub controller: ControllerKind,
+    #[command(flatten)]
+    pub service: crate::service_link::ServiceArgs,
 }
 
 /// A controller link as the program uses it: it also reports on itself after a run
@@ -36,5 +42,13 @@ pub fn open(args: &LinkArgs, config: &ExperimentConfig) -> Result<Box<dyn Link>,
             let controller = config.controller().map_err(|e| e.to_string())?;
             Ok(Box::new(InProcess(controller)))
         }
+        ControllerKind::Zenoh => Ok(Box::new(crate::service_link::ServiceLink::zenoh(
+            &args.service,
+            config,
+        )?)),
+        ControllerKind::Iceoryx2 => Ok(Box::new(crate::service_link::ServiceLink::iceoryx2(
+            &args.service,
+            config,
+        )?)),
     }
 }

@@ -6,6 +6,7 @@ mod config;
 mod link;
 mod output;
 mod plots;
+mod service_link;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -93,6 +94,10 @@ fn run(args: &RunArgs) -> Result<(), String> {
     output::write_all(&args.out, &result, !args.no_plots)?;
     if args.json {
         println!("{}", output::metrics_json(&result.metrics));
+        // stdout carries only the JSON; the link's report goes to stderr.
+        for (name, value) in link.report() {
+            eprintln!("{name}: {value}");
+        }
     } else {
         output::print_summary(&args.out, &result, &link.report());
     }
