@@ -14,6 +14,10 @@ cargo test --workspace --locked
 echo "== cargo doc"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked -q
 
+echo "== release binaries for tests/python (pendubot, pendubot-adrc-service)"
+cargo build --release --locked -p pendubot-cli -p service --bins
+export ADRC_BIN_DIR="${CARGO_TARGET_DIR:-target}/release"
+
 echo "== pytest tests/python"
 set +e
 .venv/bin/python -m pytest -q tests/python

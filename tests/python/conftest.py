@@ -1,0 +1,81 @@
+"""Fixtures of the service tests: the release binaries built by scripts/test.sh,
+servers on free loopback ports and unique iceoryx2 prefixes."""
+
+import glob
+import os
+import socket
+import subprocess
+import sys
+import uuid
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+def bin_dir() -> Path:
+    if os.environ.get("ADRC_BIN_DIR"):
+        return Path(os.environ["ADRC_BIN_DIR"])
+    target = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
+    return target / "release"
+
+
+def binary(name: str) -> str:
+    path = bin_dir() / name
+    if not path.exists():
+        pytest.fail(f"{path} is missing: scripts/test.sh builds it (cargo build --release -p service -p pendubot-cli)")
+    return str(path)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Service:
+    """A pendubot-adrc-service process."""
+
+    def __init__(self, args):
+        self.proc = subprocess.Popen(
+            [binary("pendubot-adrc-service"), *args],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        line = self.proc.stdout.readline()
+        if "serving" not in line:
+            self.proc.kill()
+            raise RuntimeError(f"the service did not start: {line!r}")
+
+    def stop(self):
+        self.proc.terminate()
+        rc = self.proc.wait(timeout=20)
+        assert rc == 0, f"the service exited with {rc}"
+
+
+@pytest.fixture
+def zenoh_service():
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    svc = Service(["--transport", "zenoh", "--listen", endpoint, "--instance", "py", "--instance", "cli"])
+    svc.endpoint = endpoint
+    yield svc
+    if svc.proc.poll() is None:
+        svc.stop()
+
+
+@pytest.fixture
+def iceoryx2_service():
+    prefix = f"adrcpy{uuid.uuid4().hex[:10]}_"
+    svc = Service(["--transport", "iceoryx2", "--iceoryx2-prefix", prefix, "--instance", "cli"])
+    svc.prefix = prefix
+    yield svc
+    if svc.proc.poll() is None:
+        svc.stop()
+    # iceoryx2 keeps one domain-wide node counter per prefix by design; with no
+    # process left on this prefix, remove it, then nothing may remain.
+    for f in glob.glob(f"/dev/shm/{prefix}*global_mgmt"):
+        os.remove(f)
+    left = glob.glob(f"/dev/shm/{prefix}*") + glob.glob(f"/tmp/iceoryx2/**/{prefix}*", recursive=True)
+    assert not left, f"iceoryx2 files left behind: {left}"
