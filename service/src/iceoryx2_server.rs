@@ -4,7 +4,7 @@
 //! with `busy_poll`), frees silent sessions and removes what dead nodes left.
 
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{mpsc, Arc};
+use std::sync::{mpsc, Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -28,61 +28,66 @@ pub struct Iceoryx2Server {
     threads: Vec<(String, JoinHandle<Result<(), IoxError>>)>,
 }
 
-struct Ports {
-    step: StepServer,
-    reset: ResetServer,
-    step_requests: IoxListener,
-    reset_requests: IoxListener,
-    step_replies: IoxNotifier,
-    reset_replies: IoxNotifier,
+/// The ports of one side (step or reset) of an instance.
+struct Side<S> {
+    server: S,
+    requests: IoxListener,
+    replies: IoxNotifier,
 }
 
-fn open_ports(node: &Node<ipc::Service>, instance: &str) -> Result<Ports, IoxError> {
-    let step_name = names::step(instance);
-    let reset_name = names::reset(instance);
-    let step = node
-        .service_builder(&service_name(&step_name)?)
-        .request_response::<StepRequest, StepReply>()
-        .open_or_create()
-        .map_err(|e| ierr(&step_name)(&e))?
-        .server_builder()
-        .create()
-        .map_err(|e| ierr("step server")(&e))?;
-    let reset = node
-        .service_builder(&service_name(&reset_name)?)
-        .request_response::<[u8], [u8]>()
-        .open_or_create()
-        .map_err(|e| ierr(&reset_name)(&e))?
-        .server_builder()
-        .initial_max_slice_len(4096)
-        .allocation_strategy(AllocationStrategy::PowerOfTwo)
-        .create()
-        .map_err(|e| ierr("reset server")(&e))?;
+fn event_ports(node: &Node<ipc::Service>, name: &str) -> Result<(IoxListener, IoxNotifier), IoxError> {
     let event = |name: &str| {
         node.service_builder(&service_name(name)?)
             .event()
             .open_or_create()
             .map_err(|e| ierr(name)(&e))
     };
-    Ok(Ports {
-        step_requests: event(&step_name)?
-            .listener_builder()
-            .create()
-            .map_err(|e| ierr("step listener")(&e))?,
-        reset_requests: event(&reset_name)?
-            .listener_builder()
-            .create()
-            .map_err(|e| ierr("reset listener")(&e))?,
-        step_replies: event(&reply_event(&step_name))?
-            .notifier_builder()
-            .create()
-            .map_err(|e| ierr("step notifier")(&e))?,
-        reset_replies: event(&reply_event(&reset_name))?
-            .notifier_builder()
-            .create()
-            .map_err(|e| ierr("reset notifier")(&e))?,
-        step,
-        reset,
+    let listener = event(name)?
+        .listener_builder()
+        .create()
+        .map_err(|e| ierr("listener")(&e))?;
+    let notifier = event(&reply_event(name))?
+        .notifier_builder()
+        .create()
+        .map_err(|e| ierr("notifier")(&e))?;
+    Ok((listener, notifier))
+}
+
+fn step_side(node: &Node<ipc::Service>, instance: &str) -> Result<Side<StepServer>, IoxError> {
+    let name = names::step(instance);
+    let server = node
+        .service_builder(&service_name(&name)?)
+        .request_response::<StepRequest, StepReply>()
+        .open_or_create()
+        .map_err(|e| ierr(&name)(&e))?
+        .server_builder()
+        .create()
+        .map_err(|e| ierr("step server")(&e))?;
+    let (requests, replies) = event_ports(node, &name)?;
+    Ok(Side {
+        server,
+        requests,
+        replies,
+    })
+}
+
+fn reset_side(node: &Node<ipc::Service>, instance: &str) -> Result<Side<ResetServer>, IoxError> {
+    let name = names::reset(instance);
+    let server = node
+        .service_builder(&service_name(&name)?)
+        .request_response::<[u8], [u8]>()
+        .open_or_create()
+        .map_err(|e| ierr(&name)(&e))?
+        .server_builder()
+        .initial_max_slice_len(4096)
+        .allocation_strategy(AllocationStrategy::PowerOfTwo)
+        .create()
+        .map_err(|e| ierr("reset server")(&e))?;
+    let (requests, replies) = event_ports(node, &name)?;
+    Ok(Side {
+        server,
+        requests,
+        replies,
     })
 }
 
@@ -98,20 +103,34 @@ pub fn cleanup_dead_nodes(node: &Node<ipc::Service>) {
     }
 }
 
-/// Answers every waiting request; returns whether there were any.
-fn serve_pending(ports: &Ports, instance: &mut Instance) -> Result<bool, IoxError> {
+type Shared = Arc<Mutex<Instance>>;
+
+/// Answers every waiting step request; returns whether there were any.
+fn answer_steps(side: &Side<StepServer>, instance: &Shared) -> Result<bool, IoxError> {
     let mut answered = false;
-    while let Some(active) = ports.step.receive().map_err(|e| ierr("step receive")(&e))? {
-        let reply = instance.step(active.payload(), Instant::now());
+    while let Some(active) = side.server.receive().map_err(|e| ierr("step receive")(&e))? {
+        let reply = instance
+            .lock()
+            .expect("instance lock")
+            .step(active.payload(), Instant::now());
         active.send_copy(reply).map_err(|e| ierr("step reply")(&e))?;
         answered = true;
     }
     if answered {
-        ports.step_replies.notify().map_err(|e| ierr("step notify")(&e))?;
+        side.replies.notify().map_err(|e| ierr("step notify")(&e))?;
     }
-    let mut reset_answered = false;
-    while let Some(active) = ports.reset.receive().map_err(|e| ierr("reset receive")(&e))? {
-        let bytes = instance.reset(active.payload(), Instant::now()).encode();
+    Ok(answered)
+}
+
+/// Answers every waiting reset request.
+fn answer_resets(side: &Side<ResetServer>, instance: &Shared) -> Result<(), IoxError> {
+    let mut answered = false;
+    while let Some(active) = side.server.receive().map_err(|e| ierr("reset receive")(&e))? {
+        let bytes = instance
+            .lock()
+            .expect("instance lock")
+            .reset(active.payload(), Instant::now())
+            .encode();
         let response = active
             .loan_slice_uninit(bytes.len())
             .map_err(|e| ierr("reset loan")(&e))?;
@@ -119,88 +138,91 @@ fn serve_pending(ports: &Ports, instance: &mut Instance) -> Result<bool, IoxErro
             .write_from_slice(&bytes)
             .send()
             .map_err(|e| ierr("reset reply")(&e))?;
-        reset_answered = true;
+        answered = true;
     }
-    if reset_answered {
-        ports
-            .reset_replies
-            .notify()
-            .map_err(|e| ierr("reset notify")(&e))?;
+    if answered {
+        side.replies.notify().map_err(|e| ierr("reset notify")(&e))?;
     }
-    Ok(answered || reset_answered)
+    Ok(())
 }
 
-fn serve(
+/// The step thread of an instance: blocks on the step-request event (or spins),
+/// then answers. Nothing else runs here, for the lowest latency.
+fn serve_steps(
     options: &Iceoryx2Options,
     name: &str,
-    session_timeout: Duration,
+    instance: Shared,
     stop: &AtomicBool,
     ready: mpsc::Sender<Result<(), String>>,
 ) -> Result<(), IoxError> {
-    let setup = (|| {
-        let node = options.node("pendubot-adrc-service")?;
-        cleanup_dead_nodes(&node);
-        let ports = open_ports(&node, name)?;
-        Ok::<_, IoxError>((node, ports))
-    })();
-    let (node, ports) = match setup {
-        Ok(v) => {
-            let _ = ready.send(Ok(()));
-            v
-        }
-        Err(e) => {
-            let _ = ready.send(Err(e.to_string()));
-            return Err(e);
-        }
-    };
-    tracing::info!(instance = %name, service = %names::step(name), busy_poll = options.busy_poll, "iceoryx2 instance serving");
-    let mut instance = Instance::new(name, session_timeout);
-    let waitset = WaitSetBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| ierr("waitset")(&e))?;
-    let _step_guard = waitset
-        .attach_notification(&ports.step_requests)
-        .map_err(|e| ierr("waitset attach")(&e))?;
-    let _reset_guard = waitset
-        .attach_notification(&ports.reset_requests)
-        .map_err(|e| ierr("waitset attach")(&e))?;
-    let mut last_housekeeping = Instant::now();
-    let mut spins: u32 = 0;
+    let setup = options
+        .node("pendubot-adrc-service")
+        .and_then(|node| step_side(&node, name).map(|side| (node, side)));
+    let (_node, side) = report_ready(setup, &ready)?;
     while !stop.load(Ordering::Relaxed) {
         if !options.busy_poll {
-            waitset
-                .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, TICK)
-                .map_err(|e| ierr("waitset wait")(&e))?;
-        }
-        // Drain the events before answering, so that a request arriving later
-        // leaves its event for the next wait.
-        ports
-            .step_requests
-            .try_wait(|_| {})
-            .map_err(|e| ierr("listener")(&e))?;
-        ports
-            .reset_requests
-            .try_wait(|_| {})
-            .map_err(|e| ierr("listener")(&e))?;
-        let worked = serve_pending(&ports, &mut instance)?;
-        spins = if worked { 0 } else { spins.wrapping_add(1) };
-        if !options.busy_poll || spins % 4096 == 0 {
-            let now = Instant::now();
-            if now.duration_since(last_housekeeping) >= CLEANUP_EVERY {
-                instance.expire(now);
-                cleanup_dead_nodes(&node);
-                last_housekeeping = now;
-            }
-        }
-        if options.busy_poll && !worked {
+            side.requests
+                .timed_wait(|_| {}, TICK)
+                .map_err(|e| ierr("step wait")(&e))?;
+            answer_steps(&side, &instance)?;
+        } else if answer_steps(&side, &instance)? {
+            // Spinning needs no events; drain them after answering (off the
+            // critical path) so that they do not pile up.
+            side.requests
+                .try_wait(|_| {})
+                .map_err(|e| ierr("step wait")(&e))?;
+        } else {
             std::hint::spin_loop();
         }
     }
-    tracing::info!(instance = %name, "iceoryx2 instance closing");
-    // Guards, waitset, ports and node are dropped here in that order, which
-    // removes this node's iceoryx2 resources.
     Ok(())
+}
+
+/// The reset thread of an instance: answers resets, frees silent sessions and
+/// removes what dead nodes left behind.
+fn serve_resets(
+    options: &Iceoryx2Options,
+    name: &str,
+    instance: Shared,
+    stop: &AtomicBool,
+    ready: mpsc::Sender<Result<(), String>>,
+) -> Result<(), IoxError> {
+    let setup = options.node("pendubot-adrc-service").and_then(|node| {
+        cleanup_dead_nodes(&node);
+        reset_side(&node, name).map(|side| (node, side))
+    });
+    let (node, side) = report_ready(setup, &ready)?;
+    let mut last_cleanup = Instant::now();
+    while !stop.load(Ordering::Relaxed) {
+        side.requests
+            .timed_wait(|_| {}, TICK)
+            .map_err(|e| ierr("reset wait")(&e))?;
+        answer_resets(&side, &instance)?;
+        let now = Instant::now();
+        instance.lock().expect("instance lock").expire(now);
+        if now.duration_since(last_cleanup) >= CLEANUP_EVERY {
+            cleanup_dead_nodes(&node);
+            last_cleanup = now;
+        }
+    }
+    tracing::info!(instance = %name, "iceoryx2 instance closing");
+    Ok(())
+}
+
+fn report_ready<T>(
+    setup: Result<T, IoxError>,
+    ready: &mpsc::Sender<Result<(), String>>,
+) -> Result<T, IoxError> {
+    match setup {
+        Ok(v) => {
+            let _ = ready.send(Ok(()));
+            Ok(v)
+        }
+        Err(e) => {
+            let _ = ready.send(Err(e.to_string()));
+            Err(e)
+        }
+    }
 }
 
 impl Iceoryx2Server {
@@ -218,24 +240,34 @@ impl Iceoryx2Server {
         };
         for name in instances {
             names::validate_instance(name).map_err(IoxError)?;
-            let (tx, rx) = mpsc::channel();
-            let (options, name2, stop) = (options.clone(), name.clone(), stop.clone());
-            let handle = std::thread::Builder::new()
-                .name(format!("iox2-{name}"))
-                .spawn(move || serve(&options, &name2, session_timeout, &stop, tx))
-                .map_err(|e| IoxError(format!("cannot start a thread: {e}")))?;
-            server.threads.push((name.clone(), handle));
-            match rx.recv() {
-                Ok(Ok(())) => {}
-                Ok(Err(msg)) => {
+            let instance: Shared = Arc::new(Mutex::new(Instance::new(name, session_timeout)));
+            type Serve = fn(
+                &Iceoryx2Options,
+                &str,
+                Shared,
+                &AtomicBool,
+                mpsc::Sender<Result<(), String>>,
+            ) -> Result<(), IoxError>;
+            for (role, serve) in [("reset", serve_resets as Serve), ("step", serve_steps as Serve)] {
+                let (tx, rx) = mpsc::channel();
+                let (options, name2, stop, instance) =
+                    (options.clone(), name.clone(), stop.clone(), instance.clone());
+                let handle = std::thread::Builder::new()
+                    .name(format!("iox2-{role}-{name}"))
+                    .spawn(move || serve(&options, &name2, instance, &stop, tx))
+                    .map_err(|e| IoxError(format!("cannot start a thread: {e}")))?;
+                server.threads.push((format!("{name} ({role})"), handle));
+                let failure = match rx.recv() {
+                    Ok(Ok(())) => None,
+                    Ok(Err(msg)) => Some(msg),
+                    Err(_) => Some("the server thread ended".to_owned()),
+                };
+                if let Some(msg) = failure {
                     server.shutdown_inner();
                     return Err(IoxError(format!("instance {name}: {msg}")));
                 }
-                Err(_) => {
-                    server.shutdown_inner();
-                    return Err(IoxError(format!("instance {name}: the server thread ended")));
-                }
             }
+            tracing::info!(instance = %name, service = %names::step(name), busy_poll = options.busy_poll, "iceoryx2 instance serving");
         }
         Ok(server)
     }

@@ -60,6 +60,7 @@ impl ZenohTransport {
                 .declare_querier(key.to_owned())
                 .target(QueryTarget::BestMatching)
                 .consolidation(ConsolidationMode::None)
+                .express(true)
                 .timeout(timeout)
                 .wait()
                 .map_err(terr)

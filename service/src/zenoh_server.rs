@@ -49,7 +49,7 @@ fn payload_of(query: &Query) -> Vec<u8> {
 }
 
 fn reply(query: &Query, bytes: Vec<u8>) {
-    if let Err(e) = query.reply(query.key_expr().clone(), bytes).wait() {
+    if let Err(e) = query.reply(query.key_expr().clone(), bytes).express(true).wait() {
         tracing::warn!(key = %query.key_expr(), "cannot send a reply: {e}");
     }
 }

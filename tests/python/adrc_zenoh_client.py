@@ -97,6 +97,7 @@ class AdrcZenohClient:
         options = dict(
             timeout=timeout,
             consolidation=zenoh.ConsolidationMode.NONE,
+            express=True,
             target=zenoh.QueryTarget.BEST_MATCHING,
         )
         self._step = self.session.declare_querier(f"{PREFIX}/{instance}/step", **options)

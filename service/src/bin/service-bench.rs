@@ -1,1 +1,408 @@
-fn main() {}
+//! `service-bench`: round trips of protocol v1 against `pendubot-adrc-service`,
+//! and of a bare ping-pong of the same payload sizes (32 bytes out, 56 back) over
+//! the same transports, same wait/notify scheme and same settings, in one run:
+//! paced at 1 kHz for `--duration` seconds and back-to-back. Release build only:
+//! `cargo run --release -p service --bin service-bench`.
+
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use clap::{Parser, Subcommand};
+use iceoryx2::port::client::Client;
+use iceoryx2::port::server::Server;
+use iceoryx2::prelude::*;
+use service::client::{Iceoryx2Transport, ZenohTransport};
+use service::iox::{reply_event, service_name, Iceoryx2Options, IoxListener, IoxNotifier};
+use service::stats::{RoundTripSummary, RoundTrips};
+use service::zenoh_config::ZenohOptions;
+use service::{ResetParameters, ServiceClient, Transport};
+use zenoh::query::{ConsolidationMode, Querier, Query, QueryTarget};
+use zenoh::Wait;
+
+/// The bare ping-pong's request: as many bytes as a step request.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("pendubot_adrc_bench::Ping")]
+#[repr(C)]
+struct Ping([u8; 32]);
+
+/// The bare ping-pong's reply: as many bytes as a step reply.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("pendubot_adrc_bench::Pong")]
+#[repr(C)]
+struct Pong([u8; 56]);
+
+const ECHO: &str = "bench/echo";
+
+#[derive(Debug, Parser)]
+#[command(name = "service-bench")]
+struct Args {
+    #[command(subcommand)]
+    command: Option<Cmd>,
+    /// Paced run length [s] (1 kHz).
+    #[arg(long, default_value_t = 60.0)]
+    duration: f64,
+    /// Back-to-back round trips.
+    #[arg(long, default_value_t = 60_000)]
+    back_to_back: u64,
+    /// Busy-poll iceoryx2 on both sides.
+    #[arg(long)]
+    busy_poll: bool,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// (internal) the bare echo servers, until stdin closes.
+    EchoServer {
+        #[arg(long)]
+        listen: String,
+        #[arg(long)]
+        prefix: String,
+        #[arg(long)]
+        busy_poll: bool,
+        /// `zenoh` or `iceoryx2`.
+        #[arg(long)]
+        transport: String,
+    },
+}
+
+/// Something that does one round trip of sample `k`.
+trait RoundTrip {
+    fn round_trip(&mut self, k: u64);
+}
+
+struct Protocol(ServiceClient);
+
+impl RoundTrip for Protocol {
+    fn round_trip(&mut self, k: u64) {
+        let t = adrc::sample_instant(k, 1e-3);
+        let theta1 = std::f64::consts::FRAC_PI_2 + 1e-4 * (t * 3.0).sin();
+        self.0.step(k, t, theta1, 1e-4 * (t * 5.0).cos()).expect("step");
+    }
+}
+
+struct BareZenoh {
+    _session: zenoh::Session,
+    querier: Querier<'static>,
+}
+
+impl RoundTrip for BareZenoh {
+    fn round_trip(&mut self, k: u64) {
+        let mut ping = [0u8; 32];
+        ping[..8].copy_from_slice(&k.to_le_bytes());
+        let replies = self.querier.get().payload(ping.to_vec()).wait().expect("get");
+        let reply = replies.recv().expect("no echo reply");
+        let bytes = reply.result().expect("echo ok").payload().to_bytes();
+        assert_eq!(bytes.len(), 56);
+    }
+}
+
+struct BareIox {
+    client: Client<ipc::Service, Ping, (), Pong, ()>,
+    notifier: IoxNotifier,
+    listener: IoxListener,
+    busy_poll: bool,
+    _node: Node<ipc::Service>,
+}
+
+impl RoundTrip for BareIox {
+    fn round_trip(&mut self, k: u64) {
+        let mut ping = [0u8; 32];
+        ping[..8].copy_from_slice(&k.to_le_bytes());
+        let pending = self.client.send_copy(Ping(ping)).expect("send");
+        self.notifier.notify().expect("notify");
+        loop {
+            if let Some(r) = pending.receive().expect("receive") {
+                assert_eq!(r.payload().0[..8], ping[..8]);
+                return;
+            }
+            if self.busy_poll {
+                std::hint::spin_loop();
+            } else {
+                self.listener
+                    .timed_wait(|_| {}, Duration::from_secs(2))
+                    .expect("wait");
+            }
+        }
+    }
+}
+
+fn echo_server(listen: &str, prefix: &str, busy_poll: bool, iceoryx2: bool) {
+    let options = ZenohOptions {
+        listen: vec![listen.to_owned()],
+        ..ZenohOptions::default()
+    };
+    let session = zenoh::open(options.config("peer").unwrap()).wait().unwrap();
+    let _queryable = session
+        .declare_queryable(ECHO)
+        .callback(|q: Query| {
+            let _ = q.reply(q.key_expr().clone(), vec![7u8; 56]).express(true).wait();
+        })
+        .wait()
+        .unwrap();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let stop2 = stop.clone();
+    std::thread::spawn(move || {
+        let mut sink = String::new();
+        let _ = std::io::stdin().read_line(&mut sink);
+        stop2.store(true, std::sync::atomic::Ordering::SeqCst);
+    });
+    if !iceoryx2 {
+        println!("echo serving");
+        while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        return;
+    }
+    let iox = Iceoryx2Options {
+        prefix: Some(prefix.to_owned()),
+        busy_poll,
+    };
+    let node = iox.node("bench-echo").unwrap();
+    let server: Server<ipc::Service, Ping, (), Pong, ()> = node
+        .service_builder(&service_name(ECHO).unwrap())
+        .request_response::<Ping, Pong>()
+        .open_or_create()
+        .unwrap()
+        .server_builder()
+        .create()
+        .unwrap();
+    let event = |n: &str| {
+        node.service_builder(&service_name(n).unwrap())
+            .event()
+            .open_or_create()
+            .unwrap()
+    };
+    let listener = event(ECHO).listener_builder().create().unwrap();
+    let notifier = event(&reply_event(ECHO)).notifier_builder().create().unwrap();
+    println!("echo serving");
+    while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+        if !busy_poll {
+            listener.timed_wait(|_| {}, Duration::from_millis(50)).unwrap();
+        }
+        let mut answered = false;
+        while let Some(req) = server.receive().unwrap() {
+            let mut pong = [0u8; 56];
+            pong[..8].copy_from_slice(&req.payload().0[..8]);
+            req.send_copy(Pong(pong)).unwrap();
+            answered = true;
+        }
+        if answered {
+            notifier.notify().unwrap();
+        }
+    }
+}
+
+fn measure(link: &mut dyn RoundTrip, paced: Option<Duration>, n: u64) -> (RoundTripSummary, u64) {
+    let mut rt = RoundTrips::with_capacity(n as usize);
+    for k in 0..200 {
+        link.round_trip(k); // warm-up (part of the same session's sequence)
+    }
+    let start = Instant::now();
+    let mut misses = 0;
+    for k in 0..n {
+        if paced.is_some() {
+            let slot = start + Duration::from_secs_f64(k as f64 * 1e-3);
+            loop {
+                let now = Instant::now();
+                if now >= slot {
+                    break;
+                }
+                if slot - now > Duration::from_micros(200) {
+                    std::thread::sleep(slot - now - Duration::from_micros(100));
+                } else {
+                    std::hint::spin_loop();
+                }
+            }
+        }
+        let t0 = Instant::now();
+        link.round_trip(200 + k);
+        let d = t0.elapsed();
+        if d > Duration::from_millis(1) {
+            misses += 1;
+        }
+        rt.record(d);
+    }
+    (rt.summary(), misses)
+}
+
+fn sibling(name: &str) -> std::path::PathBuf {
+    std::env::current_exe().unwrap().with_file_name(name)
+}
+
+fn wait_line(child: &mut Child) {
+    use std::io::BufRead;
+    let out = child.stdout.take().unwrap();
+    let mut line = String::new();
+    std::io::BufReader::new(out).read_line(&mut line).unwrap();
+    assert!(line.contains("serving"), "{line}");
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn main() {
+    let args = Args::parse();
+    if let Some(Cmd::EchoServer {
+        listen,
+        prefix,
+        busy_poll,
+        transport,
+    }) = &args.command
+    {
+        echo_server(listen, prefix, *busy_poll, transport == "iceoryx2");
+        return;
+    }
+    let prefix = format!("adrcbench{}_", std::process::id());
+    let timeout = Duration::from_secs(2);
+    let zopt = |ep: &str| ZenohOptions {
+        connect: vec![ep.to_owned()],
+        ..ZenohOptions::default()
+    };
+    let iopt = Iceoryx2Options {
+        prefix: Some(prefix.clone()),
+        busy_poll: args.busy_poll,
+    };
+    let paced_n = (args.duration * 1000.0).round() as u64;
+    let modes = [
+        ("paced 1 kHz", Some(Duration::from_millis(1)), paced_n),
+        ("back-to-back", None, args.back_to_back),
+    ];
+    println!(
+        "| transport | payload path | mode | round trips | p50 [µs] | p99 [µs] | p99.9 [µs] | max [µs] | mean [µs] | > 1 ms |"
+    );
+    println!("|---|---|---|---:|---:|---:|---:|---:|---:|---:|");
+    let mut results = std::collections::BTreeMap::new();
+    for transport in ["iceoryx2", "zenoh"] {
+        for path in ["protocol v1", "bare ping-pong"] {
+            // One server process at a time, so that nothing else spins or wakes.
+            let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+            let mut cmd = if path == "protocol v1" {
+                let mut c = Command::new(sibling("pendubot-adrc-service"));
+                c.args(["--instance", "bench"]);
+                if transport == "zenoh" {
+                    c.args(["--transport", "zenoh", "--listen", &endpoint]);
+                } else {
+                    c.args(["--transport", "iceoryx2", "--iceoryx2-prefix", &prefix]);
+                }
+                c.args(args.busy_poll.then_some("--busy-poll"))
+                    .stderr(Stdio::null());
+                c
+            } else {
+                let mut c = Command::new(std::env::current_exe().unwrap());
+                c.args([
+                    "echo-server",
+                    "--listen",
+                    &endpoint,
+                    "--prefix",
+                    &prefix,
+                    "--transport",
+                    transport,
+                ]);
+                c.args(args.busy_poll.then_some("--busy-poll"))
+                    .stdin(Stdio::piped());
+                c
+            };
+            let mut server = cmd
+                .stdout(Stdio::piped())
+                .spawn()
+                .expect("server next to service-bench");
+            wait_line(&mut server);
+            for (mode, paced, n) in modes {
+                let mut link: Box<dyn RoundTrip> = match (transport, path) {
+                    ("zenoh", "protocol v1") => protocol(Box::new(
+                        ZenohTransport::connect(&zopt(&endpoint), "bench", timeout).unwrap(),
+                    )),
+                    ("zenoh", _) => Box::new(bare_zenoh(&zopt(&endpoint), timeout)),
+                    ("iceoryx2", "protocol v1") => protocol(Box::new(
+                        Iceoryx2Transport::connect(&iopt, "bench", timeout).unwrap(),
+                    )),
+                    _ => Box::new(bare_iox(&iopt)),
+                };
+                let (s, misses) = measure(link.as_mut(), paced, n);
+                println!(
+                    "| {transport} | {path} | {mode} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {misses} |",
+                    s.count, s.p50_us, s.p99_us, s.p999_us, s.max_us, s.mean_us
+                );
+                results.insert((transport, mode, path), s);
+            }
+            if path == "protocol v1" {
+                let _ = Command::new("kill")
+                    .arg("-TERM")
+                    .arg(server.id().to_string())
+                    .status();
+            } else {
+                drop(server.stdin.take());
+            }
+            let _ = server.wait();
+        }
+    }
+    println!();
+    println!("| transport | mode | protocol / bare, p50 | protocol / bare, p99 | protocol / bare, mean |");
+    println!("|---|---|---:|---:|---:|");
+    for transport in ["iceoryx2", "zenoh"] {
+        for (mode, _, _) in modes {
+            let p = results[&(transport, mode, "protocol v1")];
+            let b = results[&(transport, mode, "bare ping-pong")];
+            println!(
+                "| {transport} | {mode} | {:.2} | {:.2} | {:.2} |",
+                p.p50_us / b.p50_us,
+                p.p99_us / b.p99_us,
+                p.mean_us / b.mean_us
+            );
+        }
+    }
+    // SAFETY: every process of this prefix has ended.
+    let _ = unsafe { service::iox::remove_domain_segment(&iopt) };
+}
+
+fn protocol(t: Box<dyn Transport + Send>) -> Box<dyn RoundTrip> {
+    let mut c = ServiceClient::new(t);
+    c.reset(&ResetParameters::default()).unwrap();
+    Box::new(Protocol(c))
+}
+
+fn bare_zenoh(options: &ZenohOptions, timeout: Duration) -> BareZenoh {
+    let session = zenoh::open(options.config("client").unwrap()).wait().unwrap();
+    let querier = session
+        .declare_querier(ECHO)
+        .target(QueryTarget::BestMatching)
+        .consolidation(ConsolidationMode::None)
+        .express(true)
+        .timeout(timeout)
+        .wait()
+        .unwrap();
+    BareZenoh {
+        _session: session,
+        querier,
+    }
+}
+
+fn bare_iox(options: &Iceoryx2Options) -> BareIox {
+    let node = options.node("bench-client").unwrap();
+    let client = node
+        .service_builder(&service_name(ECHO).unwrap())
+        .request_response::<Ping, Pong>()
+        .open()
+        .unwrap()
+        .client_builder()
+        .create()
+        .unwrap();
+    let event = |n: &str| {
+        node.service_builder(&service_name(n).unwrap())
+            .event()
+            .open()
+            .unwrap()
+    };
+    BareIox {
+        notifier: event(ECHO).notifier_builder().create().unwrap(),
+        listener: event(&reply_event(ECHO)).listener_builder().create().unwrap(),
+        client,
+        busy_poll: options.busy_poll,
+        _node: node,
+    }
+}
