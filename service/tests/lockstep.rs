@@ -107,3 +107,38 @@ fn iceoryx2_instances_never_mix() {
     };
     assert_iceoryx2_clean(&prefix);
 }
+
+#[test]
+fn zenoh_liveliness_token_while_serving_and_withdrawn_at_shutdown() {
+    use zenoh::sample::SampleKind;
+    use zenoh::Wait;
+    let target = Target::zenoh();
+    let server = Server::start(&target, &["rig"], &[]);
+    let Target::Zenoh(endpoint) = &target else {
+        unreachable!()
+    };
+    let options = service::zenoh_config::ZenohOptions {
+        connect: vec![endpoint.clone()],
+        ..Default::default()
+    };
+    let session = zenoh::open(options.config("client").unwrap()).wait().unwrap();
+    let key = service::wire::names::alive("rig");
+    let alive: Vec<_> = session
+        .liveliness()
+        .get(&key)
+        .timeout(TIMEOUT)
+        .wait()
+        .unwrap()
+        .iter()
+        .collect();
+    assert_eq!(alive.len(), 1, "one token {key} while serving");
+    let subscriber = session.liveliness().declare_subscriber(&key).wait().unwrap();
+    let (status, _) = server.terminate();
+    assert!(status.success());
+    let sample = subscriber
+        .recv_timeout(TIMEOUT)
+        .unwrap()
+        .expect("the token was not withdrawn");
+    assert_eq!(sample.kind(), SampleKind::Delete);
+    assert_eq!(sample.key_expr().as_str(), key);
+}
