@@ -14,6 +14,9 @@ cargo test --workspace --locked
 echo "== cargo doc"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked -q
 
+echo "== release build of the programs the Python tests run"
+cargo build --release --locked -p pendubot-cli
+
 echo "== pytest tests/python"
 set +e
 .venv/bin/python -m pytest -q tests/python

@@ -20,11 +20,12 @@ fn controller_sample(c: &mut Criterion) {
             if controller.sample_index() > 8_000 {
                 controller = start.clone();
                 // Rewind into the first move: samples 3500..5500 are inside it.
-                controller.set_state(adrc::ControllerState {
-                    sample: 3_600,
-                    ..*start.state()
-                })
-                .unwrap();
+                controller
+                    .set_state(adrc::ControllerState {
+                        sample: 3_600,
+                        ..*start.state()
+                    })
+                    .unwrap();
             }
             black_box(controller.step(black_box(m)).unwrap())
         })

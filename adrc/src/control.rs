@@ -10,7 +10,7 @@ use crate::ConfigError;
 pub struct ControlTuning {
     /// Damping ratio ζ_c.
     pub zeta_c: f64,
-    /// Natural frequency ω_c [rad/s].
+    /// Natural frequency ω_c (rad/s).
     pub omega_c: f64,
 }
 

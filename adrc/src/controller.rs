@@ -37,7 +37,7 @@ pub enum Discretisation {
 pub struct ControllerConfig {
     /// The controller's model of the Pendubot, used for Γ, the flat output and e_f2.
     pub model: PhysicalParams,
-    /// Sample period [s] (the paper's 1 ms).
+    /// Sample period (s) (the paper's 1 ms).
     pub sample_time: f64,
     /// Luenberger observer tuning (30).
     pub luenberger: LuenbergerTuning,
@@ -45,7 +45,7 @@ pub struct ControllerConfig {
     pub eso: EsoTuning,
     /// Control-law tuning (40).
     pub control: ControlTuning,
-    /// Symmetric torque limit [N·m]: |τ1| ≤ limit. `None`: no limit. The ESO is fed
+    /// Symmetric torque limit (N·m): |τ1| ≤ limit. `None`: no limit. The ESO is fed
     /// the limited torque (ERRATA.md).
     pub torque_limit: Option<f64>,
     /// Discretisation of the observers.
@@ -66,29 +66,29 @@ impl Default for ControllerConfig {
     }
 }
 
-/// The measured angles at one sample [rad]: θ1 from the horizontal, θ2 of link 2
+/// The measured angles at one sample (rad): θ1 from the horizontal, θ2 of link 2
 /// relative to link 1 (ERRATA.md, "angles").
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Measurement {
-    /// θ1 [rad]; upright is π/2.
+    /// θ1 (rad); upright is π/2.
     pub theta1: f64,
-    /// θ2 [rad]; upright is 0.
+    /// θ2 (rad); upright is 0.
     pub theta2: f64,
 }
 
 /// What the controller produces at one sample.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Sample {
-    /// Torque τ1 on joint 1, after the torque limit [N·m].
+    /// Torque τ1 on joint 1, after the torque limit (N·m).
     pub tau1: f64,
-    /// Flat output f_δ (6) from the measured angles [rad].
+    /// Flat output f_δ (6) from the measured angles (rad).
     pub flat_output: f64,
-    /// Reference f*(t_k) [rad].
+    /// Reference f*(t_k) (rad).
     pub flat_reference: f64,
-    /// Tracking error e_f0 = f_δ − f* (21) [rad].
+    /// Tracking error e_f0 = f_δ − f* (21) (rad).
     pub tracking_error: f64,
     /// ẑ_1, the ESO's estimate of the total disturbance ψ (23), as used for τ_k
-    /// [rad/s⁴].
+    /// (rad/s⁴).
     pub disturbance_estimate: f64,
 }
 
@@ -219,7 +219,7 @@ impl Controller {
         self.state.sample
     }
 
-    /// t_k = k · sample_time of the next sample [s].
+    /// t_k = k · sample_time of the next sample (s).
     pub fn time(&self) -> f64 {
         self.sample_time_of(self.state.sample)
     }

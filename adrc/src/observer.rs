@@ -17,7 +17,7 @@ pub const MAX_ESO_ORDER: usize = 16;
 pub struct LuenbergerTuning {
     /// Damping ratio ζ_o.
     pub zeta_o: f64,
-    /// Natural frequency ω_o [rad/s].
+    /// Natural frequency ω_o (rad/s).
     pub omega_o: f64,
 }
 

@@ -13,25 +13,25 @@ use crate::ConfigError;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PhysicalParams {
-    /// Mass of link 1 [kg].
+    /// Mass of link 1 (kg).
     pub m1: f64,
-    /// Length of link 1 [m].
+    /// Length of link 1 (m).
     pub l1: f64,
-    /// Distance from joint 1 to the centre of mass of link 1 [m].
+    /// Distance from joint 1 to the centre of mass of link 1 (m).
     pub lc1: f64,
-    /// Moment of inertia of link 1 about its centre of mass [kg·m²].
+    /// Moment of inertia of link 1 about its centre of mass (kg·m²).
     #[serde(rename = "I1")]
     pub i1: f64,
-    /// Mass of link 2 [kg].
+    /// Mass of link 2 (kg).
     pub m2: f64,
-    /// Length of link 2 [m].
+    /// Length of link 2 (m).
     pub l2: f64,
-    /// Distance from joint 2 to the centre of mass of link 2 [m].
+    /// Distance from joint 2 to the centre of mass of link 2 (m).
     pub lc2: f64,
-    /// Moment of inertia of link 2 about its centre of mass [kg·m²].
+    /// Moment of inertia of link 2 about its centre of mass (kg·m²).
     #[serde(rename = "I2")]
     pub i2: f64,
-    /// Gravitational acceleration [m/s²].
+    /// Gravitational acceleration (m/s²).
     pub g: f64,
 }
 

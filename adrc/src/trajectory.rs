@@ -32,11 +32,11 @@ const fn derivative_table() -> [[f64; 10]; 5] {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Segment {
-    /// Time the move starts [s].
+    /// Time the move starts (s).
     pub start: f64,
-    /// Time the move ends [s].
+    /// Time the move ends (s).
     pub end: f64,
-    /// Flat output f_δ at the end of the move [rad].
+    /// Flat output f_δ at the end of the move (rad).
     pub target: f64,
 }
 
@@ -63,7 +63,7 @@ impl ReferencePoint {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Schedule {
-    /// Value of f* before the first segment [rad].
+    /// Value of f* before the first segment (rad).
     #[serde(default)]
     pub initial: f64,
     /// The moves, in time order, not overlapping.

@@ -38,7 +38,7 @@ struct RunArgs {
     /// Print the metrics as JSON on stdout instead of the summary table.
     #[arg(long)]
     json: bool,
-    /// Simulated time [s] (default: the configuration's, 50 s).
+    /// Simulated time (s) (default: the configuration's, 50 s).
     #[arg(long)]
     duration: Option<f64>,
     /// Run without the disturbance pulses on link 2.

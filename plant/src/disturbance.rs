@@ -9,11 +9,11 @@ use adrc::ConfigError;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Pulse {
-    /// Start time [s].
+    /// Start time (s).
     pub start: f64,
-    /// Length [s].
+    /// Length (s).
     pub duration: f64,
-    /// Torque [N·m].
+    /// Torque (N·m).
     pub torque: f64,
 }
 

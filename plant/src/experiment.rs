@@ -14,7 +14,7 @@ use crate::plant::{Plant, PlantConfig};
 use crate::sensor::{SensorConfig, Sensors};
 use crate::trace::{Metrics, Trace, TraceRow};
 
-/// The paper's disturbance onset [s]; `max_abs_tracking_error_before_disturbance`
+/// The paper's disturbance onset (s); `max_abs_tracking_error_before_disturbance`
 /// uses it when the experiment has no pulses.
 pub const PAPER_DISTURBANCE_ONSET: f64 = 22.0;
 
@@ -22,7 +22,7 @@ pub const PAPER_DISTURBANCE_ONSET: f64 = 22.0;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunConfig {
-    /// Simulated time [s].
+    /// Simulated time (s).
     pub duration: f64,
     /// Torque pulses on joint 2.
     pub disturbances: Vec<Pulse>,

@@ -13,11 +13,11 @@ pub type State = [f64; 4];
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Friction {
-    /// Viscous coefficients [N·m·s/rad] of joints 1 and 2.
+    /// Viscous coefficients (N·m·s/rad) of joints 1 and 2.
     pub viscous: [f64; 2],
-    /// Coulomb torques [N·m] of joints 1 and 2.
+    /// Coulomb torques (N·m) of joints 1 and 2.
     pub coulomb: [f64; 2],
-    /// Rate [rad/s] over which the Coulomb term is smoothed by tanh, so that the
+    /// Rate (rad/s) over which the Coulomb term is smoothed by tanh, so that the
     /// right-hand side stays smooth for the integrator.
     pub coulomb_velocity: f64,
 }
@@ -104,7 +104,7 @@ impl Pendubot {
         )
     }
 
-    /// Total energy: ½ q̇ᵀ M(q) q̇ + g (β4 sin θ1 + β5 sin(θ1 + θ2)) [J].
+    /// Total energy: ½ q̇ᵀ M(q) q̇ + g (β4 sin θ1 + β5 sin(θ1 + θ2)) (J).
     pub fn energy(&self, x: &State) -> f64 {
         let [t1, t2, w1, w2] = *x;
         let rates = Vector2::new(w1, w2);

@@ -20,7 +20,7 @@ pub struct PlantConfig {
     pub friction: Friction,
     /// RK4 sub-steps per sample.
     pub substeps: u32,
-    /// Actuator saturation [N·m]: |τ1| ≤ limit; `None` is no limit.
+    /// Actuator saturation (N·m): |τ1| ≤ limit; `None` is no limit.
     pub torque_limit: Option<f64>,
     /// Initial [θ1, θ2, θ̇1, θ̇2]; by default at rest upright, [π/2, 0, 0, 0].
     pub initial_state: State,
@@ -143,7 +143,7 @@ impl Plant {
         [self.state[0], self.state[1]]
     }
 
-    /// The total energy of the current state [J].
+    /// The total energy of the current state (J).
     pub fn energy(&self) -> f64 {
         self.model.energy(&self.state)
     }

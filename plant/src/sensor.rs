@@ -16,7 +16,7 @@ pub struct SensorConfig {
     /// quantisation off. An angle reads as the nearest multiple of 2π/counts from the
     /// angle the encoder was zeroed at (the initial state).
     pub counts_per_revolution: u32,
-    /// Standard deviation of the Gaussian noise on each angle [rad]; 0 is off.
+    /// Standard deviation of the Gaussian noise on each angle (rad); 0 is off.
     pub noise_std: f64,
     /// Seed of the noise generator (ChaCha8): the same seed gives the same noise.
     pub seed: u64,

@@ -21,25 +21,25 @@ pub const TRACE_COLUMNS: [&str; 10] = [
 /// One sample of the trace.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TraceRow {
-    /// t_k [s].
+    /// t_k (s).
     pub t: f64,
-    /// θ1 as measured, i.e. as the controller received it [rad].
+    /// θ1 as measured, i.e. as the controller received it (rad).
     pub theta1: f64,
-    /// θ2 as measured [rad].
+    /// θ2 as measured (rad).
     pub theta2: f64,
-    /// True θ̇1 [rad/s].
+    /// True θ̇1 (rad/s).
     pub omega1: f64,
-    /// True θ̇2 [rad/s].
+    /// True θ̇2 (rad/s).
     pub omega2: f64,
-    /// The controller's torque τ1 [N·m].
+    /// The controller's torque τ1 (N·m).
     pub tau1: f64,
-    /// f_δ [rad].
+    /// f_δ (rad).
     pub flat_output: f64,
-    /// f* [rad].
+    /// f* (rad).
     pub flat_reference: f64,
-    /// e_f0 = f_δ − f* [rad].
+    /// e_f0 = f_δ − f* (rad).
     pub tracking_error: f64,
-    /// ẑ_1 [rad/s⁴].
+    /// ẑ_1 (rad/s⁴).
     pub disturbance_estimate: f64,
 }
 
@@ -139,21 +139,21 @@ impl Trace {
 /// scripts).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Metrics {
-    /// max |e_f0| over the run [rad].
+    /// max |e_f0| over the run (rad).
     pub max_abs_tracking_error: f64,
-    /// max |e_f0| for t before the first disturbance (22 s in the paper) [rad].
+    /// max |e_f0| for t before the first disturbance (22 s in the paper) (rad).
     pub max_abs_tracking_error_before_disturbance: f64,
-    /// RMS of e_f0 [rad].
+    /// RMS of e_f0 (rad).
     pub rms_tracking_error: f64,
-    /// max |τ1| [N·m].
+    /// max |τ1| (N·m).
     pub max_abs_torque: f64,
-    /// [min, max] of θ1 [rad].
+    /// [min, max] of θ1 (rad).
     pub theta1_range: [f64; 2],
-    /// [min, max] of θ2 [rad].
+    /// [min, max] of θ2 (rad).
     pub theta2_range: [f64; 2],
     /// Number of samples.
     pub steps: u64,
-    /// Wall-clock time of the loop [s].
+    /// Wall-clock time of the loop (s).
     pub wall_time_s: f64,
 }
 

@@ -19,7 +19,11 @@ fn the_experiment_is_stable_for_50_s() {
     assert!(m.max_abs_tracking_error_before_disturbance < 0.1, "{m:?}");
     let limit = 60f64.to_radians();
     assert!(m.theta2_range[0] > -limit && m.theta2_range[1] < limit, "{m:?}");
-    assert!(out.trace.rows.iter().all(|r| r.values().iter().all(|v| v.is_finite())));
+    assert!(out
+        .trace
+        .rows
+        .iter()
+        .all(|r| r.values().iter().all(|v| v.is_finite())));
     // It tracks: the final error has died out, and the disturbance was rejected.
     let last = out.trace.rows.last().unwrap();
     assert!(last.tracking_error.abs() < 1e-4, "{last:?}");
@@ -27,7 +31,10 @@ fn the_experiment_is_stable_for_50_s() {
     assert!(m.max_abs_tracking_error > m.max_abs_tracking_error_before_disturbance);
     // θ1 moves by about ±π/5 around π/2, as in Fig. 6.
     let half = std::f64::consts::FRAC_PI_2;
-    assert!(m.theta1_range[0] < half - 0.5 && m.theta1_range[1] > half + 0.5, "{m:?}");
+    assert!(
+        m.theta1_range[0] < half - 0.5 && m.theta1_range[1] > half + 0.5,
+        "{m:?}"
+    );
 }
 
 /// The integration error against a run with ten times as many sub-steps stays
@@ -90,6 +97,10 @@ fn runs_are_deterministic() {
 fn an_invalid_configuration_is_refused_before_running() {
     let mut config = ExperimentConfig::default();
     config.experiment.duration = -1.0;
-    let err = run(&config, &mut InProcess(ExperimentConfig::default().controller().unwrap())).unwrap_err();
+    let err = run(
+        &config,
+        &mut InProcess(ExperimentConfig::default().controller().unwrap()),
+    )
+    .unwrap_err();
     assert!(err.to_string().contains("experiment.duration"), "{err}");
 }

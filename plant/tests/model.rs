@@ -54,7 +54,9 @@ fn energy_is_conserved_without_torque_and_friction() {
         worst = worst.max((plant.energy() - e0).abs() / e0.abs());
     }
     // It really swung: far from the start.
-    assert!((plant.state()[0] - (std::f64::consts::FRAC_PI_2 + 0.6)).abs() > 0.1 || plant.state()[2].abs() > 0.5);
+    assert!(
+        (plant.state()[0] - (std::f64::consts::FRAC_PI_2 + 0.6)).abs() > 0.1 || plant.state()[2].abs() > 0.5
+    );
     eprintln!("relative energy drift {worst:e}");
     assert!(worst < 1e-9, "relative energy drift {worst:e}");
 }

@@ -37,7 +37,9 @@ fn noise_is_seeded_and_has_the_given_spread() {
     };
     let draw = |config: SensorConfig| {
         let mut s = Sensors::new(config, [0.0, 0.0]);
-        (0..20_000).map(|_| s.measure([0.0, 0.0]).theta1).collect::<Vec<_>>()
+        (0..20_000)
+            .map(|_| s.measure([0.0, 0.0]).theta1)
+            .collect::<Vec<_>>()
     };
     let a = draw(config);
     assert_eq!(a, draw(config), "same seed, same noise");

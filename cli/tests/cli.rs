@@ -1,0 +1,166 @@
+//! `pendubot` from the outside.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn pendubot(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pendubot"))
+        .args(args)
+        .output()
+        .expect("pendubot runs")
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pendubot-cli-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn write_config(dir: &Path, text: &str) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let path = dir.join("config.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn run_writes_trace_metrics_and_plots_and_prints_json() {
+    let dir = temp_dir("run");
+    let out = pendubot(&["run", "--duration", "1", "--out", dir.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("stdout is the metrics JSON");
+    let keys = [
+        "max_abs_tracking_error",
+        "max_abs_tracking_error_before_disturbance",
+        "rms_tracking_error",
+        "max_abs_torque",
+        "theta1_range",
+        "theta2_range",
+        "steps",
+        "wall_time_s",
+    ];
+    let obj = json.as_object().unwrap();
+    assert_eq!(obj.len(), keys.len());
+    for k in keys {
+        assert!(obj.contains_key(k), "missing {k}");
+    }
+    assert_eq!(json["steps"], 1000);
+    assert_eq!(json["theta1_range"].as_array().unwrap().len(), 2);
+    let on_disk: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(on_disk["steps"], json["steps"]);
+    let trace = std::fs::read_to_string(dir.join("trace.csv")).unwrap();
+    let mut lines = trace.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "t,theta1,theta2,omega1,omega2,tau1,flat_output,flat_reference,tracking_error,disturbance_estimate"
+    );
+    assert_eq!(lines.count(), 1000);
+    for png in ["flat_output.png", "angles.png", "torque.png"] {
+        let bytes = std::fs::read(dir.join(png)).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{png} is a PNG");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_summary_table_is_the_default_output() {
+    let dir = temp_dir("table");
+    let out = pendubot(&[
+        "run",
+        "--duration",
+        "0.5",
+        "--no-plots",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        text.contains("max |tracking error|") && text.contains("steps") && text.contains("500"),
+        "{text}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn unknown_keys_and_bad_values_are_named_and_nothing_is_written() {
+    let dir = temp_dir("bad");
+    let cases = [
+        ("[controller.eso]\nalpha_one = 4.4\n", "alpha_one"),
+        ("[controller.eso]\nalpha1 = 1.5\n", "controller.eso.alpha1"),
+        ("[plant]\nsubsteps = 0\n", "plant.substeps"),
+        ("[experiment]\nduration = -3.0\n", "experiment.duration"),
+        ("[controller]\ntorque_limit = \"big\"\n", "torque_limit"),
+        ("[nonsense]\nx = 1\n", "nonsense"),
+    ];
+    for (text, key) in cases {
+        let config = write_config(&dir, text);
+        let out_dir = dir.join("out");
+        let out = pendubot(&[
+            "run",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+        ]);
+        assert!(!out.status.success(), "{text} was accepted");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            stderr.contains(key),
+            "error for {text:?} does not name {key}: {stderr}"
+        );
+        assert!(!out_dir.exists(), "output written despite the error");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_printed_defaults_are_a_valid_config_that_gives_the_default_run() {
+    let dir = temp_dir("defaults");
+    let out = pendubot(&["config"]);
+    assert!(out.status.success());
+    let config = write_config(&dir, &String::from_utf8(out.stdout).unwrap());
+    let run = |extra: &[&str], name: &str| {
+        let o = dir.join(name);
+        let mut args = vec![
+            "run",
+            "--duration",
+            "6",
+            "--no-plots",
+            "--out",
+            o.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let out = pendubot(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        std::fs::read(o.join("trace.csv")).unwrap()
+    };
+    assert_eq!(run(&[], "a"), run(&["--config", config.to_str().unwrap()], "b"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn no_disturbance_removes_the_pulses() {
+    let dir = temp_dir("nodist");
+    let metrics = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            "--duration",
+            "32",
+            "--no-plots",
+            "--json",
+            "--out",
+            dir.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let out = pendubot(&args);
+        assert!(out.status.success());
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let with = metrics(&[]);
+    let without = metrics(&["--no-disturbance"]);
+    let e = |v: &serde_json::Value| v["max_abs_tracking_error"].as_f64().unwrap();
+    assert!(e(&with) > 2.0 * e(&without), "{with} vs {without}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,0 +1,37 @@
+//! Shared helpers of the cross-crate tests.
+
+use adrc::{sample_instant, Controller, Measurement};
+use plant::{disturbance, ExperimentConfig, Plant, TraceRow};
+
+/// The documented lockstep loop, written out from the public APIs alone: at each
+/// t_k the plant's angles go to the controller, its τ_k is held over [t_k, t_k+1).
+pub fn lockstep_by_hand(config: &ExperimentConfig) -> Vec<TraceRow> {
+    let mut controller = Controller::new(&config.controller, config.schedule()).expect("valid config");
+    let mut plant = Plant::new(config.plant).expect("valid plant");
+    let ts = config.controller.sample_time;
+    let mut rows = Vec::new();
+    for k in 0..config.steps() {
+        let t = sample_instant(k, ts);
+        let [theta1, theta2] = plant.angles();
+        let s = controller.step(Measurement { theta1, theta2 }).expect("finite");
+        let x = *plant.state();
+        rows.push(TraceRow {
+            t,
+            theta1,
+            theta2,
+            omega1: x[2],
+            omega2: x[3],
+            tau1: s.tau1,
+            flat_output: s.flat_output,
+            flat_reference: s.flat_reference,
+            tracking_error: s.tracking_error,
+            disturbance_estimate: s.disturbance_estimate,
+        });
+        plant.advance(
+            s.tau1,
+            disturbance::torque_at(&config.experiment.disturbances, t),
+            ts,
+        );
+    }
+    rows
+}
