@@ -9,8 +9,10 @@ echo "== cargo fmt --check"
 cargo fmt --all -- --check
 echo "== cargo clippy"
 cargo clippy --workspace --all-targets --locked -- -D warnings
-echo "== cargo test"
-cargo test --workspace --locked
+# The tests run in release: the programs the Python tests start are release builds
+# too, so the workspace is compiled once for both (zenoh and iceoryx2 are large).
+echo "== cargo test --release"
+cargo test --workspace --release --locked
 echo "== cargo doc"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked -q
 
