@@ -33,6 +33,20 @@ fn controller_sample(c: &mut Criterion) {
     c.bench_function("controller_evaluate (tau only, no advance)", |b| {
         b.iter(|| black_box(controller.evaluate(black_box(m)).unwrap()))
     });
+    let zoh_config = ControllerConfig {
+        discretisation: adrc::Discretisation::ZeroOrderHold,
+        ..ControllerConfig::default()
+    };
+    let mut zoh = Controller::new(&zoh_config, Schedule::constant(0.0)).unwrap();
+    c.bench_function("controller_sample (step, zero-order hold option)", |b| {
+        b.iter(|| {
+            // Without a plant the estimates grow without bound: start again now and then.
+            if zoh.sample_index() > 5_000 {
+                zoh.reset();
+            }
+            black_box(zoh.step(black_box(m)).unwrap())
+        })
+    });
 }
 
 criterion_group!(benches, controller_sample);

@@ -7,6 +7,7 @@ use std::f64::consts::FRAC_PI_2;
 use serde::{Deserialize, Serialize};
 
 use crate::control::{ControlGains, ControlTuning};
+use crate::discrete::ZohStep;
 use crate::linearization::Linearization;
 use crate::observer::{Eso, EsoTuning, Luenberger, LuenbergerTuning, MAX_ESO_ORDER};
 use crate::params::PhysicalParams;
@@ -29,6 +30,10 @@ pub enum Discretisation {
     /// sample period with the inputs of t_k and τ_k.
     #[default]
     ForwardEuler,
+    /// Not the paper's: the exact discretisation of the linear observers (28) with
+    /// their inputs (e_f0, e_f2, τ_k) held over the sample, x_{k+1} = e^{Ah} x_k + Ψ u_k.
+    /// Offered for comparison; the torque law and its timing are the same.
+    ZeroOrderHold,
 }
 
 /// Everything the controller is built from, except the reference schedule.
@@ -126,6 +131,8 @@ pub struct Controller {
     flat_theta1: f64,
     /// gβ5/β2 of (12), from c_f A².
     flat_ddot: f64,
+    /// The discretised observers (Luenberger, ESO) for [`Discretisation::ZeroOrderHold`].
+    zoh: Option<Box<(ZohStep, ZohStep)>>,
     state: ControllerState,
 }
 
@@ -148,7 +155,16 @@ impl Controller {
         let luenberger = Luenberger::new(&config.luenberger, "controller.luenberger")?;
         let eso = Eso::new(&config.eso, 1.0 / linearization.gamma, "controller.eso")?;
         let gains = ControlGains::new(&config.control, "controller.control")?;
+        let zoh = match config.discretisation {
+            Discretisation::ForwardEuler => None,
+            Discretisation::ZeroOrderHold => {
+                let (la, lb) = luenberger.continuous();
+                let (ea, eb) = eso.continuous();
+                Some(Box::new((ZohStep::new(&la, &lb, ts), ZohStep::new(&ea, &eb, ts))))
+            }
+        };
         Ok(Self {
+            zoh,
             flat_theta1: linearization.flat_theta1_coefficient(),
             flat_ddot: linearization.flat_ddot_coefficient(),
             config: config.clone(),
@@ -269,11 +285,16 @@ impl Controller {
     ) -> Result<Sample, StepError> {
         let (sample, e_f2) = self.compute(m, f_ref, f_ref_ddot)?;
         let h = self.config.sample_time;
-        match self.config.discretisation {
-            Discretisation::ForwardEuler => {
+        match &self.zoh {
+            None => {
                 self.luenberger
                     .advance(&mut self.state.luenberger, sample.tracking_error, e_f2, h);
                 self.eso.advance(&mut self.state.eso, e_f2, sample.tau1, h);
+            }
+            Some(zoh) => {
+                zoh.0
+                    .advance(&mut self.state.luenberger, [sample.tracking_error, e_f2]);
+                zoh.1.advance(&mut self.state.eso, [e_f2, sample.tau1]);
             }
         }
         self.state.sample += 1;

@@ -11,7 +11,8 @@
 //! - [`observer`]: the Luenberger observer and the ESO of (28);
 //! - [`control`]: the gains (40) and the control law (38);
 //! - [`trajectory`]: rest-to-rest reference schedules (Section V);
-//! - [`controller`]: the sampled controller that ties them together.
+//! - [`controller`]: the sampled controller that ties them together;
+//! - [`discrete`]: the exact zero-order-hold discretisation offered as an option.
 //!
 //! ```
 //! use adrc::{Controller, ControllerConfig, Measurement, Schedule};
@@ -27,6 +28,7 @@
 pub mod control;
 pub mod controller;
 pub mod cra;
+pub mod discrete;
 pub mod linearization;
 pub mod observer;
 pub mod params;

@@ -2,6 +2,7 @@
 //! (26) and an Extended State Observer for (27), each advanced by one explicit-Euler
 //! step per sample (ERRATA.md, "Discretisation").
 
+use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use crate::cra::CraPolynomial;
@@ -92,6 +93,13 @@ impl Luenberger {
         })
     }
 
+    /// (28), lines 1–2, as ẋ = A x + B u with x = [ê_f0, ê_f1], u = [e_f0, e_f2].
+    pub fn continuous(&self) -> (DMatrix<f64>, DMatrix<f64>) {
+        let a = DMatrix::from_row_slice(2, 2, &[-self.gamma1, 1.0, -self.gamma0, 0.0]);
+        let b = DMatrix::from_row_slice(2, 2, &[self.gamma1, 0.0, self.gamma0, 1.0]);
+        (a, b)
+    }
+
     /// One explicit-Euler step of length `h` of
     /// d/dt ê_f0 = ê_f1 + γ1 (e_f0 − ê_f0),
     /// d/dt ê_f1 = e_f2 + γ0 (e_f0 − ê_f0)        (28, lines 1–2; ERRATA.md)
@@ -147,6 +155,24 @@ impl Eso {
     /// The gains λ_0..λ_{n−1} (37).
     pub fn gains(&self) -> &[f64] {
         &self.lambda[..self.order]
+    }
+
+    /// (28), lines 3–6, as ẋ = A x + B u with x = [ê_f2, ê_f3, ẑ_1, …, ẑ_m],
+    /// u = [e_f2, τ].
+    pub fn continuous(&self) -> (DMatrix<f64>, DMatrix<f64>) {
+        let n = self.order;
+        let mut a = DMatrix::zeros(n, n);
+        let mut b = DMatrix::zeros(n, 2);
+        for i in 0..n {
+            let gain = self.lambda[n - 1 - i];
+            a[(i, 0)] -= gain;
+            if i + 1 < n {
+                a[(i, i + 1)] += 1.0;
+            }
+            b[(i, 0)] = gain;
+        }
+        b[(1, 1)] = self.input_gain;
+        (a, b)
     }
 
     /// One explicit-Euler step of length `h` of (28), lines 3–6:

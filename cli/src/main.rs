@@ -94,7 +94,7 @@ fn run(args: &RunArgs) -> Result<(), String> {
     if args.json {
         println!("{}", output::metrics_json(&result.metrics));
     } else {
-        output::print_summary(&args.out, &result, &link.report());
+        output::print_summary(&args.out, &result, !args.no_plots, &link.report());
     }
     Ok(())
 }

@@ -35,7 +35,7 @@ pub fn metrics_json(m: &Metrics) -> String {
 }
 
 /// The summary table on stdout.
-pub fn print_summary(dir: &Path, result: &RunOutput, link_report: &[(String, String)]) {
+pub fn print_summary(dir: &Path, result: &RunOutput, with_plots: bool, link_report: &[(String, String)]) {
     let m = &result.metrics;
     let deg = |r: [f64; 2]| {
         format!(
@@ -67,10 +67,14 @@ pub fn print_summary(dir: &Path, result: &RunOutput, link_report: &[(String, Str
     .chain(link_report.iter().cloned())
     .collect();
     let width = rows.iter().map(|(k, _)| k.chars().count()).max().unwrap_or(0);
+    let mut files = vec!["trace.csv", "metrics.json"];
+    if with_plots {
+        files.extend(plots::file_names());
+    }
     println!(
-        "Pendubot ADRC experiment -> {} (trace.csv, metrics.json, {})",
+        "Pendubot ADRC experiment -> {} ({})",
         dir.display(),
-        plots::file_names().join(", ")
+        files.join(", ")
     );
     for (k, v) in rows {
         println!("  {k:<width$}  {v}");

@@ -1,0 +1,54 @@
+//! Exact zero-order-hold discretisation of a linear observer ẋ = A x + B u: with u
+//! held over a sample of length h, x_{k+1} = Φ x_k + Ψ u_k, Φ = e^{Ah},
+//! Ψ = ∫₀ʰ e^{As} ds B. Used by [`crate::Discretisation::ZeroOrderHold`].
+
+use nalgebra::DMatrix;
+
+use crate::observer::MAX_ESO_ORDER;
+
+/// A discretised linear system with at most [`MAX_ESO_ORDER`] states and two inputs,
+/// stored in fixed arrays so that a sample never allocates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ZohStep {
+    n: usize,
+    phi: [[f64; MAX_ESO_ORDER]; MAX_ESO_ORDER],
+    psi: [[f64; 2]; MAX_ESO_ORDER],
+}
+
+impl ZohStep {
+    /// Φ and Ψ for ẋ = A x + B u (A: n×n, B: n×2) and a sample of `h` seconds, from the
+    /// exponential of the block matrix [[A, B], [0, 0]]·h (Van Loan).
+    pub fn new(a: &DMatrix<f64>, b: &DMatrix<f64>, h: f64) -> Self {
+        let n = a.nrows();
+        assert!(n <= MAX_ESO_ORDER && a.ncols() == n && b.nrows() == n && b.ncols() == 2);
+        let mut block = DMatrix::zeros(n + 2, n + 2);
+        block.view_mut((0, 0), (n, n)).copy_from(&(a * h));
+        block.view_mut((0, n), (n, 2)).copy_from(&(b * h));
+        let e = block.exp();
+        let mut phi = [[0.0; MAX_ESO_ORDER]; MAX_ESO_ORDER];
+        let mut psi = [[0.0; 2]; MAX_ESO_ORDER];
+        for i in 0..n {
+            for j in 0..n {
+                phi[i][j] = e[(i, j)];
+            }
+            psi[i] = [e[(i, n)], e[(i, n + 1)]];
+        }
+        Self { n, phi, psi }
+    }
+
+    /// x ← Φ x + Ψ u for the first n entries of `x`.
+    #[inline]
+    pub fn advance(&self, x: &mut [f64], u: [f64; 2]) {
+        let n = self.n;
+        let mut next = [0.0; MAX_ESO_ORDER];
+        for (i, out) in next.iter_mut().enumerate().take(n) {
+            let row = &self.phi[i];
+            let mut acc = self.psi[i][0] * u[0] + self.psi[i][1] * u[1];
+            for j in 0..n {
+                acc += row[j] * x[j];
+            }
+            *out = acc;
+        }
+        x[..n].copy_from_slice(&next[..n]);
+    }
+}
