@@ -36,15 +36,7 @@ impl ControlGains {
     /// κ2 = 2ω_c² + 4ζ_c²ω_c² (ERRATA.md: the printed "ω_c² + 4ζ_c²ω_c²" drops a
     /// factor 2), κ3 = 4ζ_cω_c (printed as "κ4"). `path` prefixes the key.
     pub fn new(tuning: &ControlTuning, path: &str) -> Result<Self, ConfigError> {
-        for (name, v) in [("zeta_c", tuning.zeta_c), ("omega_c", tuning.omega_c)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(ConfigError::new(
-                    format!("{path}.{name}"),
-                    "must be positive and finite",
-                    v,
-                ));
-            }
-        }
+        ConfigError::require_positive(path, &[("zeta_c", tuning.zeta_c), ("omega_c", tuning.omega_c)])?;
         let (z, w) = (tuning.zeta_c, tuning.omega_c);
         Ok(Self {
             kappa: [

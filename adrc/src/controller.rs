@@ -142,9 +142,7 @@ impl Controller {
     pub fn new(config: &ControllerConfig, schedule: Schedule) -> Result<Self, ControllerError> {
         config.model.validate("controller.model")?;
         let ts = config.sample_time;
-        if !(ts.is_finite() && ts > 0.0) {
-            return Err(ConfigError::new("controller.sample_time", "must be positive and finite", ts).into());
-        }
+        ConfigError::require_positive("controller", &[("sample_time", ts)])?;
         if let Some(limit) = config.torque_limit {
             if limit.is_nan() || limit <= 0.0 {
                 return Err(ConfigError::new("controller.torque_limit", "must be positive", limit).into());

@@ -68,6 +68,19 @@ impl ConfigError {
         }
     }
 
+    /// Checks that each `(name, value)` is finite and positive; the error's key is
+    /// `path.name`.
+    pub fn require_positive(path: &str, values: &[(&str, f64)]) -> Result<(), Self> {
+        match values.iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
+            Some((name, v)) => Err(Self::new(
+                format!("{path}.{name}"),
+                "must be positive and finite",
+                *v,
+            )),
+            None => Ok(()),
+        }
+    }
+
     /// The same error with `path.` put before its key.
     pub fn within(mut self, path: &str) -> Self {
         self.key = format!("{path}.{}", self.key);

@@ -78,15 +78,7 @@ pub struct Luenberger {
 impl Luenberger {
     /// Gains from (30). `path` prefixes the key of a configuration error.
     pub fn new(tuning: &LuenbergerTuning, path: &str) -> Result<Self, ConfigError> {
-        for (name, v) in [("zeta_o", tuning.zeta_o), ("omega_o", tuning.omega_o)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(ConfigError::new(
-                    format!("{path}.{name}"),
-                    "must be positive and finite",
-                    v,
-                ));
-            }
-        }
+        ConfigError::require_positive(path, &[("zeta_o", tuning.zeta_o), ("omega_o", tuning.omega_o)])?;
         Ok(Self {
             gamma0: tuning.omega_o * tuning.omega_o,
             gamma1: 2.0 * tuning.zeta_o * tuning.omega_o,

@@ -8,7 +8,8 @@ use adrc::{
     StepError, MAX_ESO_ORDER,
 };
 use approx::assert_relative_eq;
-use nalgebra::Vector4;
+
+mod common;
 
 fn paper() -> Controller {
     let config = ControllerConfig::default();
@@ -239,35 +240,13 @@ fn configuration_errors_name_the_key() {
 }
 
 /// The closed loop on the tangent linearisation (4): the plant the design is
-/// exact for, simulated with RK4 at 0.1 ms, the torque held over each sample.
+/// exact for.
 #[test]
 fn closed_loop_on_the_linearised_plant_tracks_the_schedule() {
     let mut c = paper();
-    let (a, b) = (c.linearization().a, c.linearization().b);
-    let f = |x: &Vector4<f64>, u: f64| a * x + b * u;
-    let mut x = Vector4::zeros();
-    let h = c.config().sample_time;
-    let sub = 10;
-    let dt = h / sub as f64;
-    let mut max_error: f64 = 0.0;
-    let mut last_error = 0.0;
-    for _ in 0..25_000 {
-        let s = c
-            .step(Measurement {
-                theta1: FRAC_PI_2 + x[0],
-                theta2: x[2],
-            })
-            .unwrap();
-        max_error = max_error.max(s.tracking_error.abs());
-        last_error = s.tracking_error;
-        for _ in 0..sub {
-            let k1 = f(&x, s.tau1);
-            let k2 = f(&(x + k1 * (dt / 2.0)), s.tau1);
-            let k3 = f(&(x + k2 * (dt / 2.0)), s.tau1);
-            let k4 = f(&(x + k3 * dt), s.tau1);
-            x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0);
-        }
-    }
+    let errors = common::linear_closed_loop(&mut c, 25_000);
+    let max_error = errors.iter().map(|e| e.abs()).fold(0.0, f64::max);
+    let last_error = *errors.last().unwrap();
     let amplitude = adrc::trajectory::paper_amplitude(&c.config().model.betas());
     assert!(
         max_error < 0.1 * amplitude,

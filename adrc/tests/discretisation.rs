@@ -1,14 +1,14 @@
 //! The discretisations of the observers: ERRATA.md's explicit Euler (the default)
 //! and the exact zero-order hold offered as an option.
 
-use std::f64::consts::FRAC_PI_2;
-
 use adrc::discrete::ZohStep;
 use adrc::{
-    Controller, ControllerConfig, Discretisation, Eso, EsoTuning, Luenberger, LuenbergerTuning, Measurement,
-    Schedule, MAX_ESO_ORDER,
+    Controller, ControllerConfig, Discretisation, Eso, EsoTuning, Luenberger, LuenbergerTuning, Schedule,
+    MAX_ESO_ORDER,
 };
 use nalgebra::DVector;
+
+mod common;
 
 fn eso() -> Eso {
     Eso::new(&EsoTuning::default(), 1.0 / -0.004, "eso").unwrap()
@@ -93,28 +93,7 @@ fn zero_order_hold_controller_tracks_the_linearised_plant() {
             ..ControllerConfig::default()
         };
         let mut c = Controller::new(&config, Schedule::paper(&config.model.betas())).unwrap();
-        let (a, b) = (c.linearization().a, c.linearization().b);
-        let mut x = nalgebra::Vector4::zeros();
-        let mut errors = Vec::new();
-        for _ in 0..25_000 {
-            let s = c
-                .step(Measurement {
-                    theta1: FRAC_PI_2 + x[0],
-                    theta2: x[2],
-                })
-                .unwrap();
-            errors.push(s.tracking_error);
-            let dt = 1e-4;
-            for _ in 0..10 {
-                let f = |x: &nalgebra::Vector4<f64>| a * x + b * s.tau1;
-                let k1 = f(&x);
-                let k2 = f(&(x + k1 * (dt / 2.0)));
-                let k3 = f(&(x + k2 * (dt / 2.0)));
-                let k4 = f(&(x + k3 * dt));
-                x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0);
-            }
-        }
-        errors
+        common::linear_closed_loop(&mut c, 25_000)
     };
     let euler = run(Discretisation::ForwardEuler);
     let zoh = run(Discretisation::ZeroOrderHold);
