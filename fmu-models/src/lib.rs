@@ -1,0 +1,9 @@
+//! # fmu-models — what the project's FMUs are, apart from how FMI is spoken
+//!
+//! Each model declares its variables once (a [`modeldesc::ModelDescription`]) and
+//! implements [`fmu::Model`] over the core crates; the `fmu` crate does the rest.
+//!
+//! - [`controller`]: `PendubotADRC`, the controller of the `adrc` crate.
+
+pub mod controller;
+pub mod units;

@@ -1,0 +1,142 @@
+//! One FMU instance: everything it is lives here (no globals).
+
+use modeldesc::{ModelDescription, VarType};
+
+use crate::fmi2;
+use crate::logging::{self, Logger};
+use crate::model::{Model, ModelError};
+use crate::snapshot::Snapshot;
+use crate::state::FmuState;
+use crate::values::{AccessTable, Values};
+
+/// An instance of model `M`.
+#[derive(Debug)]
+pub struct Instance<M: Model> {
+    pub(crate) description: ModelDescription,
+    pub(crate) guid: String,
+    pub(crate) access: AccessTable,
+    pub(crate) logger: Logger,
+    pub(crate) state: FmuState,
+    pub(crate) values: Values,
+    pub(crate) model: M,
+    pub(crate) start_time: f64,
+    /// The model has been built from the current parameters.
+    pub(crate) built: bool,
+    /// An input or the model's state changed since the outputs were computed.
+    pub(crate) outputs_stale: bool,
+}
+
+impl<M: Model> Instance<M> {
+    /// A new instance at the start values, in state Instantiated.
+    pub fn new(description: ModelDescription, guid: String, logger: Logger) -> Self {
+        let values = Values::start(&description);
+        let access = AccessTable::new(&description);
+        Self {
+            description,
+            guid,
+            access,
+            logger,
+            state: FmuState::Instantiated,
+            values,
+            model: M::new(),
+            start_time: 0.0,
+            built: false,
+            outputs_stale: true,
+        }
+    }
+
+    /// The state machine's state.
+    pub fn state(&self) -> FmuState {
+        self.state
+    }
+
+    /// Back to the start values, in state Instantiated (fmi2Reset).
+    pub fn reset(&mut self) {
+        self.values = Values::start(&self.description);
+        self.model = M::new();
+        self.state = FmuState::Instantiated;
+        self.start_time = 0.0;
+        self.built = false;
+        self.outputs_stale = true;
+    }
+
+    /// Logs an error (category logStatusError).
+    pub fn log_error(&self, message: &str) {
+        self.logger
+            .log(fmi2::fmi2Status_fmi2Error, logging::ERROR, message);
+    }
+
+    /// Logs a call (category logCalls), building the message only when that
+    /// category is on.
+    #[inline]
+    pub fn log_call(&self, message: impl FnOnce() -> String) {
+        if self.logger.enabled(logging::CALLS) {
+            self.logger
+                .log(fmi2::fmi2Status_fmi2OK, logging::CALLS, &message());
+        }
+    }
+
+    /// Builds the model from the parameters if it is not built yet.
+    pub(crate) fn ensure_built(&mut self) -> Result<(), ModelError> {
+        if !self.built {
+            self.model.initialize(&self.values, self.start_time)?;
+            self.built = true;
+            self.outputs_stale = true;
+        }
+        Ok(())
+    }
+
+    /// Brings the outputs up to date.
+    #[inline]
+    pub(crate) fn ensure_outputs(&mut self) -> Result<(), ModelError> {
+        self.ensure_built()?;
+        if self.outputs_stale {
+            self.model.calculate_outputs(&mut self.values)?;
+            self.outputs_stale = false;
+        }
+        Ok(())
+    }
+
+    /// The name of the variable of type `ty` with value reference `vr`.
+    pub(crate) fn name_of(&self, ty: VarType, vr: u32) -> &str {
+        self.access
+            .get(ty, vr)
+            .map(|a| self.description.variables[a.index].name)
+            .unwrap_or("?")
+    }
+
+    /// What fmi2GetFMUstate saves.
+    pub(crate) fn snapshot(&self) -> Snapshot<M::State> {
+        Snapshot {
+            state: self.state,
+            start_time: self.start_time,
+            built: self.built,
+            values: self.values.clone(),
+            model: self.model.save(),
+        }
+    }
+
+    /// fmi2SetFMUstate: everything as saved, or on error nothing changed.
+    pub(crate) fn restore(&mut self, snapshot: &Snapshot<M::State>) -> Result<(), ModelError> {
+        if !snapshot.values.fits(&self.description) {
+            return Err(ModelError(
+                "the FMU state does not fit this FMU's variables".into(),
+            ));
+        }
+        if matches!(snapshot.state, FmuState::Fatal) {
+            return Err(ModelError("the FMU state was taken in state fatal".into()));
+        }
+        let mut model = M::new();
+        if snapshot.built {
+            model.initialize(&snapshot.values, snapshot.start_time)?;
+        }
+        model.restore(&snapshot.values, &snapshot.model)?;
+        self.model = model;
+        self.values = snapshot.values.clone();
+        self.state = snapshot.state;
+        self.start_time = snapshot.start_time;
+        self.built = snapshot.built;
+        self.outputs_stale = true;
+        Ok(())
+    }
+}

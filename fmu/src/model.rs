@@ -1,0 +1,60 @@
+//! What a model provides to the plumbing.
+
+use modeldesc::ModelDescription;
+use serde::{de::DeserializeOwned, Serialize};
+
+use crate::values::Values;
+
+/// A model refused a request; the message names the variable or value at fault
+/// and is logged by the plumbing, which returns fmi2Error.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelError(pub String);
+
+impl<T: std::fmt::Display> From<T> for ModelError {
+    fn from(e: T) -> Self {
+        ModelError(e.to_string())
+    }
+}
+
+/// A model behind the FMI plumbing: its variable table, and what it does with
+/// the values the plumbing keeps for it. The plumbing guarantees the FMI state
+/// machine: `initialize` runs before `calculate_outputs` and `do_step`, and the
+/// values only change through the master's set calls (checked against the table)
+/// and through `calculate_outputs`.
+pub trait Model: Send + Sized + 'static {
+    /// The dynamic state saved by fmi2GetFMUstate (the values are saved by the
+    /// plumbing).
+    type State: Clone + Serialize + DeserializeOwned + Send;
+
+    /// Version of [`Self::State`]'s serialized form; a blob of another version is
+    /// refused.
+    const STATE_VERSION: u32;
+
+    /// The model's description: its variable table and the rest of the XML.
+    fn description() -> ModelDescription;
+
+    /// A model with nothing built yet (what fmi2Instantiate and fmi2Reset make).
+    fn new() -> Self;
+
+    /// Builds the model from the parameters in `values` (at
+    /// fmi2ExitInitializationMode, and in initialization mode before outputs are
+    /// computed). `start_time` is fmi2SetupExperiment's. An invalid value is an
+    /// error naming the variable.
+    fn initialize(&mut self, values: &Values, start_time: f64) -> Result<(), ModelError>;
+
+    /// Computes the outputs into `values` from the model's state and the inputs.
+    fn calculate_outputs(&mut self, values: &mut Values) -> Result<(), ModelError>;
+
+    /// fmi2DoStep from `t` over `h`, inputs held. On error the state is unchanged.
+    fn do_step(&mut self, values: &Values, t: f64, h: f64) -> Result<(), ModelError>;
+
+    /// The model time reached (fmi2LastSuccessfulTime).
+    fn time(&self) -> f64;
+
+    /// The dynamic state.
+    fn save(&self) -> Self::State;
+
+    /// Restores a state saved by [`Self::save`], with the values saved with it
+    /// (already restored in `values`). On error nothing changes.
+    fn restore(&mut self, values: &Values, state: &Self::State) -> Result<(), ModelError>;
+}

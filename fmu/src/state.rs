@@ -1,0 +1,179 @@
+//! The FMI 2.0 Co-Simulation state machine (FMI 2.0.4, section 4.2.4) as one table:
+//! for every function, the states it may be called in.
+
+use serde::{Deserialize, Serialize};
+
+/// The states of a Co-Simulation slave (those an instance can be in; "start and
+/// end" is the absence of an instance and "step in progress" never happens, as
+/// fmi2DoStep always completes before it returns).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[repr(u16)]
+pub enum FmuState {
+    /// After fmi2Instantiate or fmi2Reset.
+    Instantiated = 1 << 0,
+    /// Between fmi2EnterInitializationMode and fmi2ExitInitializationMode.
+    InitializationMode = 1 << 1,
+    /// Ready for fmi2DoStep.
+    StepComplete = 1 << 2,
+    /// A step failed (not used: a failed step is an error here).
+    StepFailed = 1 << 3,
+    /// A step was cancelled (not used: steps are synchronous).
+    StepCanceled = 1 << 4,
+    /// After fmi2Terminate.
+    Terminated = 1 << 5,
+    /// After any function returned fmi2Error.
+    Error = 1 << 6,
+    /// After a fatal error (a panic inside the FMU).
+    Fatal = 1 << 7,
+}
+
+const INSTANTIATED: u16 = FmuState::Instantiated as u16;
+const INIT: u16 = FmuState::InitializationMode as u16;
+const STEP_COMPLETE: u16 = FmuState::StepComplete as u16;
+const STEP_FAILED: u16 = FmuState::StepFailed as u16;
+const STEP_CANCELED: u16 = FmuState::StepCanceled as u16;
+const TERMINATED: u16 = FmuState::Terminated as u16;
+const ERROR: u16 = FmuState::Error as u16;
+const FATAL: u16 = FmuState::Fatal as u16;
+
+/// Every state an instance can be in except fatal.
+const ANY_BUT_FATAL: u16 =
+    INSTANTIATED | INIT | STEP_COMPLETE | STEP_FAILED | STEP_CANCELED | TERMINATED | ERROR;
+/// States where values can be read.
+const READABLE: u16 = INIT | STEP_COMPLETE | STEP_FAILED | STEP_CANCELED | TERMINATED | ERROR;
+/// States where values can be written.
+const WRITABLE: u16 = INSTANTIATED | INIT | STEP_COMPLETE;
+/// States of the status inquiries.
+const STATUS: u16 = STEP_COMPLETE | STEP_FAILED | STEP_CANCELED | TERMINATED;
+
+/// The fmi2 functions that take an instance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[allow(missing_docs)]
+pub enum Function {
+    SetDebugLogging,
+    FreeInstance,
+    SetupExperiment,
+    EnterInitializationMode,
+    ExitInitializationMode,
+    Terminate,
+    Reset,
+    GetReal,
+    GetInteger,
+    GetBoolean,
+    GetString,
+    SetReal,
+    SetInteger,
+    SetBoolean,
+    SetString,
+    GetFMUstate,
+    SetFMUstate,
+    FreeFMUstate,
+    SerializedFMUstateSize,
+    SerializeFMUstate,
+    DeSerializeFMUstate,
+    GetDirectionalDerivative,
+    SetRealInputDerivatives,
+    GetRealOutputDerivatives,
+    DoStep,
+    CancelStep,
+    GetStatus,
+    GetRealStatus,
+    GetIntegerStatus,
+    GetBooleanStatus,
+    GetStringStatus,
+}
+
+impl Function {
+    /// The C name, e.g. `fmi2DoStep`.
+    pub fn name(self) -> &'static str {
+        use Function::*;
+        match self {
+            SetDebugLogging => "fmi2SetDebugLogging",
+            FreeInstance => "fmi2FreeInstance",
+            SetupExperiment => "fmi2SetupExperiment",
+            EnterInitializationMode => "fmi2EnterInitializationMode",
+            ExitInitializationMode => "fmi2ExitInitializationMode",
+            Terminate => "fmi2Terminate",
+            Reset => "fmi2Reset",
+            GetReal => "fmi2GetReal",
+            GetInteger => "fmi2GetInteger",
+            GetBoolean => "fmi2GetBoolean",
+            GetString => "fmi2GetString",
+            SetReal => "fmi2SetReal",
+            SetInteger => "fmi2SetInteger",
+            SetBoolean => "fmi2SetBoolean",
+            SetString => "fmi2SetString",
+            GetFMUstate => "fmi2GetFMUstate",
+            SetFMUstate => "fmi2SetFMUstate",
+            FreeFMUstate => "fmi2FreeFMUstate",
+            SerializedFMUstateSize => "fmi2SerializedFMUstateSize",
+            SerializeFMUstate => "fmi2SerializeFMUstate",
+            DeSerializeFMUstate => "fmi2DeSerializeFMUstate",
+            GetDirectionalDerivative => "fmi2GetDirectionalDerivative",
+            SetRealInputDerivatives => "fmi2SetRealInputDerivatives",
+            GetRealOutputDerivatives => "fmi2GetRealOutputDerivatives",
+            DoStep => "fmi2DoStep",
+            CancelStep => "fmi2CancelStep",
+            GetStatus => "fmi2GetStatus",
+            GetRealStatus => "fmi2GetRealStatus",
+            GetIntegerStatus => "fmi2GetIntegerStatus",
+            GetBooleanStatus => "fmi2GetBooleanStatus",
+            GetStringStatus => "fmi2GetStringStatus",
+        }
+    }
+
+    /// The set of states (a bit mask of [`FmuState`]) the function may be called in.
+    pub fn mask(self) -> u16 {
+        use Function::*;
+        match self {
+            SetDebugLogging => ANY_BUT_FATAL,
+            FreeInstance => ANY_BUT_FATAL,
+            SetupExperiment | EnterInitializationMode => INSTANTIATED,
+            ExitInitializationMode => INIT,
+            Terminate => STEP_COMPLETE | STEP_FAILED,
+            Reset => ANY_BUT_FATAL,
+            GetReal | GetInteger | GetBoolean | GetString => READABLE,
+            SetReal | SetInteger | SetBoolean | SetString => WRITABLE,
+            GetFMUstate
+            | SetFMUstate
+            | FreeFMUstate
+            | SerializedFMUstateSize
+            | SerializeFMUstate
+            | DeSerializeFMUstate => ANY_BUT_FATAL,
+            GetDirectionalDerivative => READABLE,
+            SetRealInputDerivatives => WRITABLE,
+            GetRealOutputDerivatives => STEP_COMPLETE | STEP_FAILED | STEP_CANCELED | TERMINATED | ERROR,
+            DoStep => STEP_COMPLETE,
+            // Only while a step is in progress, which never happens here.
+            CancelStep => 0,
+            GetStatus | GetRealStatus | GetIntegerStatus | GetBooleanStatus | GetStringStatus => STATUS,
+        }
+    }
+
+    /// Whether the function may be called in `state`.
+    pub fn allowed_in(self, state: FmuState) -> bool {
+        self.mask() & state as u16 != 0
+    }
+}
+
+#[allow(dead_code)]
+const _FATAL_IS_NEVER_ALLOWED: () = assert!(ANY_BUT_FATAL & FATAL == 0);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_table_follows_the_standard() {
+        use Function::*;
+        assert!(DoStep.allowed_in(FmuState::StepComplete));
+        assert!(!DoStep.allowed_in(FmuState::Instantiated));
+        assert!(!SetupExperiment.allowed_in(FmuState::InitializationMode));
+        assert!(GetReal.allowed_in(FmuState::Error));
+        assert!(!SetReal.allowed_in(FmuState::Error));
+        assert!(Reset.allowed_in(FmuState::Error));
+        assert!(!Reset.allowed_in(FmuState::Fatal));
+        assert!(!CancelStep.allowed_in(FmuState::StepComplete));
+        assert!(SetFMUstate.allowed_in(FmuState::Error));
+    }
+}
