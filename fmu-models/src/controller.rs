@@ -16,7 +16,7 @@ use adrc::{
     sample_instant, Controller, ControllerConfig, ControllerError, ControllerState, Measurement, Schedule,
     Segment, StepError,
 };
-use fmu::{Model, ModelError, Values};
+use fmu::{Model, ModelError, Unavailable, Values};
 use modeldesc::{Capabilities, DefaultExperiment, ModelDescription, Start, Variable};
 
 use crate::units;
@@ -517,16 +517,33 @@ impl Model for AdrcModel {
     }
 
     #[inline]
-    fn calculate_outputs(&mut self, values: &mut Values) -> Result<(), ModelError> {
-        let run = self.running()?;
+    fn calculate_outputs(&mut self, values: &mut Values) -> Result<(), Unavailable> {
+        const DEPENDENT: [u32; 4] = [vr::TAU1, vr::FLAT_OUTPUT, vr::FLAT_REFERENCE, vr::TRACKING_ERROR];
+        let run = self.running().map_err(|e| Unavailable {
+            message: e.0,
+            outputs: [&DEPENDENT[..], &[vr::DISTURBANCE_ESTIMATE]].concat(),
+        })?;
         let (m, f_ref, f_ref_ddot) = inputs(values);
-        let sample = if run.external_reference {
+        let result = if run.external_reference {
             run.controller.evaluate_with_reference(m, f_ref, f_ref_ddot)
         } else {
             run.controller.evaluate(m)
-        }
-        .map_err(step_error)?;
+        };
         let r = &mut values.real;
+        let sample = match result {
+            Ok(sample) => sample,
+            Err(e) => {
+                // ẑ1 is the state's, whatever the inputs; the others are not given.
+                r[vr::DISTURBANCE_ESTIMATE as usize] = run.controller.state().eso[2];
+                for v in DEPENDENT {
+                    r[v as usize] = f64::NAN;
+                }
+                return Err(Unavailable {
+                    message: step_error(e).0,
+                    outputs: DEPENDENT.to_vec(),
+                });
+            }
+        };
         r[vr::TAU1 as usize] = sample.tau1;
         r[vr::FLAT_OUTPUT as usize] = sample.flat_output;
         r[vr::FLAT_REFERENCE as usize] = sample.flat_reference;

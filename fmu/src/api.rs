@@ -338,7 +338,8 @@ macro_rules! getter {
                             ));
                         };
                         if access.is_computed() {
-                            inst.ensure_outputs()?;
+                            let real = (VarType::$ty == VarType::Real).then_some(*r);
+                            inst.ensure_outputs(real)?;
                         }
                         *value.add(i) = $to_c(inst.values.$field[*r as usize]);
                     }

@@ -4,7 +4,7 @@ use modeldesc::{ModelDescription, VarType};
 
 use crate::fmi2;
 use crate::logging::{self, Logger};
-use crate::model::{Model, ModelError};
+use crate::model::{Model, ModelError, Unavailable};
 use crate::snapshot::Snapshot;
 use crate::state::FmuState;
 use crate::values::{AccessTable, Values};
@@ -24,6 +24,8 @@ pub struct Instance<M: Model> {
     pub(crate) built: bool,
     /// An input or the model's state changed since the outputs were computed.
     pub(crate) outputs_stale: bool,
+    /// Outputs the last computation could not give.
+    pub(crate) unavailable: Option<Unavailable>,
 }
 
 impl<M: Model> Instance<M> {
@@ -42,6 +44,7 @@ impl<M: Model> Instance<M> {
             start_time: 0.0,
             built: false,
             outputs_stale: true,
+            unavailable: None,
         }
     }
 
@@ -86,15 +89,19 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
-    /// Brings the outputs up to date.
+    /// Brings the outputs up to date; an error if the Real output `vr` (if any)
+    /// could not be computed.
     #[inline]
-    pub(crate) fn ensure_outputs(&mut self) -> Result<(), ModelError> {
+    pub(crate) fn ensure_outputs(&mut self, vr: Option<u32>) -> Result<(), ModelError> {
         self.ensure_built()?;
         if self.outputs_stale {
-            self.model.calculate_outputs(&mut self.values)?;
+            self.unavailable = self.model.calculate_outputs(&mut self.values).err();
             self.outputs_stale = false;
         }
-        Ok(())
+        match (&self.unavailable, vr) {
+            (Some(u), Some(vr)) if u.outputs.contains(&vr) => Err(ModelError(u.message.clone())),
+            _ => Ok(()),
+        }
     }
 
     /// The name of the variable of type `ty` with value reference `vr`.

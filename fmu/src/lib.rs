@@ -29,6 +29,6 @@ pub mod values;
 pub use fmi_sys::fmi2;
 pub use instance::Instance;
 pub use logging::LOG_CATEGORIES;
-pub use model::{Model, ModelError};
+pub use model::{Model, ModelError, Unavailable};
 pub use state::{FmuState, Function};
 pub use values::Values;

@@ -16,6 +16,15 @@ impl<T: std::fmt::Display> From<T> for ModelError {
     }
 }
 
+/// Outputs that could not be computed, and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Unavailable {
+    /// Why (logged when one of them is read).
+    pub message: String,
+    /// The Real value references concerned.
+    pub outputs: Vec<u32>,
+}
+
 /// A model behind the FMI plumbing: its variable table, and what it does with
 /// the values the plumbing keeps for it. The plumbing guarantees the FMI state
 /// machine: `initialize` runs before `calculate_outputs` and `do_step`, and the
@@ -43,7 +52,10 @@ pub trait Model: Send + Sized + 'static {
     fn initialize(&mut self, values: &Values, start_time: f64) -> Result<(), ModelError>;
 
     /// Computes the outputs into `values` from the model's state and the inputs.
-    fn calculate_outputs(&mut self, values: &mut Values) -> Result<(), ModelError>;
+    /// Outputs that cannot be computed (e.g. from a non-finite input) are named in
+    /// the error; reading one of them is then fmi2Error with its message, while
+    /// the other outputs read as computed.
+    fn calculate_outputs(&mut self, values: &mut Values) -> Result<(), Unavailable>;
 
     /// fmi2DoStep from `t` over `h`, inputs held. On error the state is unchanged.
     fn do_step(&mut self, values: &Values, t: f64, h: f64) -> Result<(), ModelError>;

@@ -1,0 +1,41 @@
+//! The FMU under test: this package's cdylib (built by cargo before the tests)
+//! laid out as an unpacked FMU with the generated modelDescription.xml.
+
+use std::path::PathBuf;
+use std::sync::{Arc, OnceLock};
+
+use fmi_host::Fmu;
+
+/// The unpacked FMU directory (made once per test binary).
+pub fn fmu_dir() -> &'static PathBuf {
+    static DIR: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    &DIR.get_or_init(|| {
+        let exe = std::env::current_exe().unwrap();
+        let deps = exe.parent().unwrap();
+        let so = [
+            deps.join("libPendubotADRC.so"),
+            deps.join("../libPendubotADRC.so"),
+        ]
+        .into_iter()
+        .find(|p| p.exists())
+        .expect("libPendubotADRC.so next to the test binary");
+        let dir = tempfile::tempdir().unwrap();
+        let md = fmu_models::controller::description();
+        std::fs::write(
+            dir.path().join("modelDescription.xml"),
+            modeldesc::xml::write(&md),
+        )
+        .unwrap();
+        let bin = dir.path().join("binaries/linux64");
+        std::fs::create_dir_all(&bin).unwrap();
+        std::fs::copy(so, bin.join("PendubotADRC.so")).unwrap();
+        let path = dir.path().to_owned();
+        (dir, path)
+    })
+    .1
+}
+
+/// The FMU, loaded through its C ABI.
+pub fn fmu() -> Arc<Fmu> {
+    Fmu::load(fmu_dir()).unwrap()
+}
