@@ -603,8 +603,8 @@ pub unsafe fn serialize_fmu_state<M: Model>(
     }
 }
 
-/// fmi2DeSerializeFMUstate: a blob that is foreign, truncated or corrupt is
-/// fmi2Error.
+/// fmi2DeSerializeFMUstate into a new state, or into the one `*state` points to
+/// if it is not NULL: a blob that is foreign, truncated or corrupt is fmi2Error.
 ///
 /// # Safety
 /// As the module documentation says.
@@ -624,7 +624,12 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
             if !snapshot.values.fits(&inst.description) {
                 return refuse("the serialized FMU state does not fit this FMU's variables");
             }
-            *state = Box::into_raw(Box::new(snapshot)) as fmi2::fmi2FMUstate;
+            if (*state).is_null() {
+                *state = Box::into_raw(Box::new(snapshot)) as fmi2::fmi2FMUstate;
+            } else {
+                // A state given for re-use (FMI 2.0 allows it): overwritten in place.
+                *(*state as *mut Snapshot<M::State>) = snapshot;
+            }
             Ok(OK)
         })
     }

@@ -1,0 +1,263 @@
+"""The controller FMU (target/fmu/PendubotADRC.fmu) as FMI tools see it: FMPy
+validation, the exported symbols, bit-exact replay of `pendubot run`, a closed
+loop with a Python plant, simulate_fmu, FMU states and illegal sequences."""
+
+import csv
+import json
+import math
+import shutil
+import struct
+import subprocess
+
+import numpy as np
+import pytest
+from fmpy import extract, simulate_fmu
+from fmpy.fmi1 import FMICallException
+from fmpy.validation import validate_fmu
+
+from fmu_support import Logged, closed_loop, fmu_path, metrics, slave, started
+
+FMI2_FUNCTIONS = """
+fmi2GetTypesPlatform fmi2GetVersion fmi2SetDebugLogging fmi2Instantiate fmi2FreeInstance
+fmi2SetupExperiment fmi2EnterInitializationMode fmi2ExitInitializationMode fmi2Terminate fmi2Reset
+fmi2GetReal fmi2GetInteger fmi2GetBoolean fmi2GetString fmi2SetReal fmi2SetInteger fmi2SetBoolean
+fmi2SetString fmi2GetFMUstate fmi2SetFMUstate fmi2FreeFMUstate fmi2SerializedFMUstateSize
+fmi2SerializeFMUstate fmi2DeSerializeFMUstate fmi2GetDirectionalDerivative
+fmi2SetRealInputDerivatives fmi2GetRealOutputDerivatives fmi2DoStep fmi2CancelStep fmi2GetStatus
+fmi2GetRealStatus fmi2GetIntegerStatus fmi2GetBooleanStatus fmi2GetStringStatus
+""".split()
+
+
+def bits(x: float) -> bytes:
+    return struct.pack("<d", x)
+
+
+@pytest.fixture(scope="session")
+def fmu():
+    path = fmu_path("PendubotADRC")
+    if not path.exists():
+        pytest.fail(f"{path} is missing: build it with `cargo run -p fmu-package --release`")
+    return path
+
+
+@pytest.fixture(scope="session")
+def unzipped(fmu):
+    d = extract(str(fmu))
+    yield d
+    shutil.rmtree(d, ignore_errors=True)
+
+
+@pytest.fixture(scope="session")
+def trace(paper_run):
+    out, _ = paper_run
+    with open(out / "trace.csv", newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        return header, [[float(v) for v in row] for row in reader]
+
+
+def test_validate_fmu_reports_nothing(fmu):
+    assert validate_fmu(str(fmu)) == []
+
+
+def test_the_library_exports_every_common_and_cs_function(unzipped):
+    so = f"{unzipped}/binaries/linux64/PendubotADRC.so"
+    out = subprocess.run(["nm", "-D", "--defined-only", so], check=True, capture_output=True, text=True).stdout
+    exported = {line.split()[-1] for line in out.splitlines() if " T " in line}
+    assert set(FMI2_FUNCTIONS) <= exported
+    assert len(FMI2_FUNCTIONS) == 34
+
+
+def test_replay_of_the_trace_gives_every_torque_to_the_bit(fmu, unzipped, trace):
+    header, rows = trace
+    i1, i2, itau = header.index("theta1"), header.index("theta2"), header.index("tau1")
+    s, vrs = started(fmu, "replay", unzipdir=unzipped)
+    inputs, tau1 = [vrs["theta1"], vrs["theta2"]], [vrs["tau1"]]
+    mismatches = 0
+    for k, r in enumerate(rows):
+        s.setReal(inputs, [r[i1], r[i2]])
+        (tau,) = s.getReal(tau1)
+        mismatches += bits(tau) != bits(r[itau])
+        s.doStep(k * 0.001, 0.001)
+    s.terminate()
+    s.freeInstance()
+    assert len(rows) == 50_000
+    assert mismatches == 0
+
+
+def test_pendubot_run_with_the_fmu_writes_the_same_trace(fmu, pendubot_bin, paper_run, tmp_path):
+    out, printed = paper_run
+    done = subprocess.run(
+        [str(pendubot_bin), "run", "--controller", "fmu", "--fmu", str(fmu), "--out", str(tmp_path), "--json"],
+        check=True,
+        capture_output=True,
+        text=True,
+        stdin=subprocess.DEVNULL,
+    )
+    assert (tmp_path / "trace.csv").read_bytes() == (out / "trace.csv").read_bytes()
+    via_fmu = json.loads(done.stdout)
+    assert {k: v for k, v in via_fmu.items() if k != "wall_time_s"} == {
+        k: v for k, v in printed.items() if k != "wall_time_s"
+    }
+
+
+def test_a_python_plant_in_closed_loop_agrees_with_pendubot_run(fmu, paper_run):
+    _, expected = paper_run
+    rows, _ = closed_loop(fmu)
+    got = metrics(rows)
+    assert got["steps"] == expected["steps"] == 50_000
+    for key in ("max_abs_tracking_error", "max_abs_tracking_error_before_disturbance",
+                "rms_tracking_error", "max_abs_torque"):
+        assert abs(got[key] - expected[key]) <= 1e-6, key
+    for key in ("theta1_range", "theta2_range"):
+        assert all(abs(a - b) <= 1e-6 for a, b in zip(got[key], expected[key])), key
+
+
+def test_simulate_fmu_with_inputs_from_a_file_runs_to_the_end(fmu, trace, tmp_path):
+    header, rows = trace
+    i1, i2 = header.index("theta1"), header.index("theta2")
+    inputs = tmp_path / "inputs.csv"
+    with open(inputs, "w") as f:
+        f.write('"time","theta1","theta2"\n')
+        for r in rows:
+            f.write(f"{r[0]!r},{r[i1]!r},{r[i2]!r}\n")
+    from fmpy.util import read_csv
+
+    signals = read_csv(str(inputs))
+    # FMPy's default output interval: the default experiment's 1 ms doubled until
+    # there are at most 1000 points (64 ms, i.e. 64 controller samples per step);
+    # the last step is shortened to reach the stop time (16 samples).
+    result = simulate_fmu(str(fmu), input=signals, stop_time=50.0)
+    assert math.isclose(result["time"][-1], 50.0)
+    assert np.allclose(np.diff(result["time"][:-1]), 0.064)
+    assert np.all(np.isfinite(result["tau1"]))
+    # With a 1 ms output interval, every communication point is one sample.
+    fine = simulate_fmu(str(fmu), input=signals, stop_time=5.0, output_interval=0.001)
+    assert len(fine) == 5001 and np.all(np.isfinite(fine["tau1"]))
+    # At t = 0 the outputs belong to the first sample of the trace.
+    assert bits(float(result["tau1"][0])) == bits(rows[0][header.index("tau1")])
+
+
+def test_simulate_fmu_with_the_default_experiment_runs_to_the_end(fmu):
+    result = simulate_fmu(str(fmu))
+    assert result["time"][0] == 0.0 and math.isclose(result["time"][-1], 50.0)
+    # At rest upright on a reference that moves, the controller acts.
+    assert np.all(np.isfinite(result["tau1"]))
+    assert np.max(np.abs(result["flat_reference"])) > 0.1
+
+
+def _replay(s, vrs, rows, ks):
+    out = []
+    for k in ks:
+        s.setReal([vrs["theta1"], vrs["theta2"]], [rows[k][1], rows[k][2]])
+        out.append([bits(v) for v in s.getReal([vrs[n] for n in (
+            "tau1", "flat_output", "flat_reference", "tracking_error", "disturbance_estimate")])])
+        s.doStep(k * 0.001, 0.001)
+    return out
+
+
+def test_a_serialized_state_round_trip_continues_to_the_bit(fmu, unzipped, trace):
+    _, rows = trace
+    s, vrs = started(fmu, "state", unzipdir=unzipped)
+    _replay(s, vrs, rows, range(0, 3000))
+    state = s.getFMUstate()
+    blob = s.serializeFMUstate(state)
+    s.freeFMUstate(state)
+    straight = _replay(s, vrs, rows, range(3000, 5000))
+    restored = s.deSerializeFMUstate(blob)
+    s.setFMUstate(restored)
+    s.freeFMUstate(restored)
+    again = _replay(s, vrs, rows, range(3000, 5000))
+    assert again == straight
+    s.terminate()
+    s.freeInstance()
+
+
+def test_a_garbage_or_truncated_blob_is_refused(fmu, unzipped):
+    log = Logged()
+    s, _ = started(fmu, "garbage", log=log, unzipdir=unzipped)
+    state = s.getFMUstate()
+    blob = s.serializeFMUstate(state)
+    s.freeFMUstate(state)
+    with pytest.raises(FMICallException):
+        s.deSerializeFMUstate(b"\x00garbage" * 10)
+    assert "serialized FMU state" in log.last()
+    s.reset()
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    with pytest.raises(FMICallException):
+        s.deSerializeFMUstate(bytes(blob[:-3]))
+    assert "truncated" in log.last()
+    s.freeInstance()
+
+
+def _expect_error(log, call, *words):
+    with pytest.raises(FMICallException) as e:
+        call()
+    assert e.value.status == 3  # fmi2Error
+    for w in words:
+        assert w in log.last(), (w, log.last())
+
+
+def test_illegal_sequences_give_fmi2error_with_a_reason(fmu, unzipped):
+    # doStep before initialisation.
+    log = Logged()
+    s, _, _ = slave(fmu, "early", unzipdir=unzipped)
+    s.instantiate(callbacks=log.callbacks)
+    _expect_error(log, lambda: s.doStep(0.0, 0.001), "fmi2DoStep", "illegal call sequence")
+    # After an error only Get, Reset and Free (and FMU states) are allowed.
+    _expect_error(log, lambda: s.setupExperiment(startTime=0.0), "fmi2SetupExperiment", "illegal call sequence")
+    s.reset()
+    s.freeInstance()
+
+    # setupExperiment after initialisation.
+    log = Logged()
+    s, vrs = started(fmu, "late", log=log, unzipdir=unzipped)
+    _expect_error(log, lambda: s.setupExperiment(startTime=0.0), "fmi2SetupExperiment", "illegal call sequence")
+    s.freeInstance()
+
+    # A step that is not a multiple of the sample period.
+    log = Logged()
+    s, vrs = started(fmu, "step", log=log, unzipdir=unzipped)
+    _expect_error(log, lambda: s.doStep(0.0, 0.0015), "integer multiple")
+    s.freeInstance()
+
+    # A wrong currentCommunicationPoint.
+    log = Logged()
+    s, vrs = started(fmu, "time", log=log, unzipdir=unzipped)
+    s.doStep(0.0, 0.001)
+    _expect_error(log, lambda: s.doStep(0.5, 0.001), "currentCommunicationPoint")
+    # ... and then every call but Get, Reset, Free is illegal.
+    assert len(s.getReal([vrs["disturbance_estimate"]])) == 1
+    _expect_error(log, lambda: s.setReal([vrs["theta1"]], [1.0]), "fmi2SetReal", "illegal call sequence")
+    _expect_error(log, lambda: s.doStep(0.001, 0.001), "fmi2DoStep", "illegal call sequence")
+    s.reset()
+    s.setupExperiment(startTime=0.0)
+    s.freeInstance()
+
+    # NaN inputs: refused at doStep, the state does not advance.
+    log = Logged()
+    s, vrs = started(fmu, "nan", log=log, unzipdir=unzipped)
+    s.setReal([vrs["theta1"]], [float("nan")])
+    _expect_error(log, lambda: s.doStep(0.0, 0.001), "theta1", "not finite")
+    s.freeInstance()
+
+    # A wrong GUID: fmi2Instantiate gives NULL.
+    log = Logged()
+    s, _, _ = slave(fmu, "guid", guid="{00000000-0000-0000-0000-000000000000}", unzipdir=unzipped)
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        s.instantiate(callbacks=log.callbacks)
+    assert "wrong GUID" in log.last()
+
+
+def test_an_invalid_parameter_is_refused_naming_it(fmu, unzipped):
+    log = Logged()
+    s, _, _ = slave(fmu, "param", unzipdir=unzipped)
+    md_vrs = {v.name: v.valueReference for v in slave(fmu, "x", unzipdir=unzipped)[1].modelVariables}
+    s.instantiate(callbacks=log.callbacks)
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.setReal([md_vrs["omega_o"]], [-1.0])
+    _expect_error(log, s.exitInitializationMode, "`omega_o`")
+    s.freeInstance()
