@@ -16,7 +16,11 @@ fn unpacked_fmu() -> tempfile::TempDir {
     let so = deps.join("libPendubotADRC.so");
     let dir = tempfile::tempdir().unwrap();
     let md = fmu_models::controller::description();
-    std::fs::write(dir.path().join("modelDescription.xml"), modeldesc::xml::write(&md)).unwrap();
+    std::fs::write(
+        dir.path().join("modelDescription.xml"),
+        modeldesc::xml::write(&md),
+    )
+    .unwrap();
     let bin = dir.path().join("binaries/linux64");
     std::fs::create_dir_all(&bin).unwrap();
     std::fs::copy(so, bin.join("PendubotADRC.so")).unwrap();
