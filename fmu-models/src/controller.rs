@@ -561,7 +561,7 @@ impl Model for AdrcModel {
         let ts = run.controller.config().sample_time;
         let k = run.controller.sample_index();
         let expected = run.start_time + sample_instant(k, ts);
-        if !((t - expected).abs() <= TIME_TOLERANCE * expected.abs().max(ts)) {
+        if (t - expected).abs().is_nan() || (t - expected).abs() > TIME_TOLERANCE * expected.abs().max(ts) {
             return Err(ModelError(format!(
                 "currentCommunicationPoint {t} is not the controller's time t_k = {expected} s (sample k = {k})"
             )));

@@ -234,7 +234,7 @@ pub unsafe fn setup_experiment<M: Model>(
             if !start_time.is_finite() {
                 return refuse(format!("startTime {start_time} is not finite"));
             }
-            if stop_time_defined != 0 && !(stop_time >= start_time) {
+            if stop_time_defined != 0 && (stop_time.is_nan() || stop_time < start_time) {
                 return refuse(format!("stopTime {stop_time} is before startTime {start_time}"));
             }
             inst.start_time = start_time;
