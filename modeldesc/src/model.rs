@@ -273,11 +273,11 @@ pub struct LogCategory {
 /// `<DefaultExperiment>`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DefaultExperiment {
-    /// startTime [s].
+    /// startTime (s).
     pub start_time: f64,
-    /// stopTime [s].
+    /// stopTime (s).
     pub stop_time: f64,
-    /// stepSize [s].
+    /// stepSize (s).
     pub step_size: f64,
 }
 
