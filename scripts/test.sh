@@ -18,6 +18,8 @@ RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked -q
 
 echo "== release build of the programs the Python tests run"
 cargo build --release --locked -p pendubot-cli
+echo "== FMUs: target/fmu/*.fmu (the Python tests load them)"
+cargo run --release --locked -q -p fmu-package
 
 echo "== pytest tests/python"
 set +e
