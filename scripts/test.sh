@@ -9,14 +9,18 @@ echo "== cargo fmt --check"
 cargo fmt --all -- --check
 echo "== cargo clippy"
 cargo clippy --workspace --all-targets --locked -- -D warnings
-echo "== cargo test"
-cargo test --workspace --locked
+# The tests run in release: the programs the Python tests start are release builds
+# too, so the workspace is compiled once for both (zenoh and iceoryx2 are large).
+echo "== cargo test --release"
+cargo test --workspace --release --locked
 echo "== cargo doc"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked -q
 
-echo "== release binaries for tests/python (pendubot, pendubot-adrc-service)"
+echo "== release build of the programs the Python tests run (pendubot, pendubot-adrc-service)"
 cargo build --release --locked -p pendubot-cli -p service --bins
 export ADRC_BIN_DIR="${CARGO_TARGET_DIR:-target}/release"
+echo "== FMUs: target/fmu/*.fmu (the Python tests load them)"
+cargo run --release --locked -q -p fmu-package
 
 echo "== pytest tests/python"
 set +e

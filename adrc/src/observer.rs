@@ -2,6 +2,7 @@
 //! (26) and an Extended State Observer for (27), each advanced by one explicit-Euler
 //! step per sample (ERRATA.md, "Discretisation").
 
+use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use crate::cra::CraPolynomial;
@@ -17,7 +18,7 @@ pub const MAX_ESO_ORDER: usize = 16;
 pub struct LuenbergerTuning {
     /// Damping ratio ζ_o.
     pub zeta_o: f64,
-    /// Natural frequency ω_o [rad/s].
+    /// Natural frequency ω_o (rad/s).
     pub omega_o: f64,
 }
 
@@ -77,19 +78,18 @@ pub struct Luenberger {
 impl Luenberger {
     /// Gains from (30). `path` prefixes the key of a configuration error.
     pub fn new(tuning: &LuenbergerTuning, path: &str) -> Result<Self, ConfigError> {
-        for (name, v) in [("zeta_o", tuning.zeta_o), ("omega_o", tuning.omega_o)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(ConfigError::new(
-                    format!("{path}.{name}"),
-                    "must be positive and finite",
-                    v,
-                ));
-            }
-        }
+        ConfigError::require_positive(path, &[("zeta_o", tuning.zeta_o), ("omega_o", tuning.omega_o)])?;
         Ok(Self {
             gamma0: tuning.omega_o * tuning.omega_o,
             gamma1: 2.0 * tuning.zeta_o * tuning.omega_o,
         })
+    }
+
+    /// (28), lines 1–2, as ẋ = A x + B u with x = [ê_f0, ê_f1], u = [e_f0, e_f2].
+    pub fn continuous(&self) -> (DMatrix<f64>, DMatrix<f64>) {
+        let a = DMatrix::from_row_slice(2, 2, &[-self.gamma1, 1.0, -self.gamma0, 0.0]);
+        let b = DMatrix::from_row_slice(2, 2, &[self.gamma1, 0.0, self.gamma0, 1.0]);
+        (a, b)
     }
 
     /// One explicit-Euler step of length `h` of
@@ -147,6 +147,24 @@ impl Eso {
     /// The gains λ_0..λ_{n−1} (37).
     pub fn gains(&self) -> &[f64] {
         &self.lambda[..self.order]
+    }
+
+    /// (28), lines 3–6, as ẋ = A x + B u with x = [ê_f2, ê_f3, ẑ_1, …, ẑ_m],
+    /// u = [e_f2, τ].
+    pub fn continuous(&self) -> (DMatrix<f64>, DMatrix<f64>) {
+        let n = self.order;
+        let mut a = DMatrix::zeros(n, n);
+        let mut b = DMatrix::zeros(n, 2);
+        for i in 0..n {
+            let gain = self.lambda[n - 1 - i];
+            a[(i, 0)] -= gain;
+            if i + 1 < n {
+                a[(i, i + 1)] += 1.0;
+            }
+            b[(i, 0)] = gain;
+        }
+        b[(1, 1)] = self.input_gain;
+        (a, b)
     }
 
     /// One explicit-Euler step of length `h` of (28), lines 3–6:

@@ -39,7 +39,7 @@ struct RunArgs {
     /// Print the metrics as JSON on stdout instead of the summary table.
     #[arg(long)]
     json: bool,
-    /// Simulated time [s] (default: the configuration's, 50 s).
+    /// Simulated time (s) (default: the configuration's, 50 s).
     #[arg(long)]
     duration: Option<f64>,
     /// Run without the disturbance pulses on link 2.
@@ -99,7 +99,7 @@ fn run(args: &RunArgs) -> Result<(), String> {
             eprintln!("{name}: {value}");
         }
     } else {
-        output::print_summary(&args.out, &result, &link.report());
+        output::print_summary(&args.out, &result, !args.no_plots, &link.report());
     }
     Ok(())
 }

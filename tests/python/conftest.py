@@ -1,7 +1,10 @@
-"""Fixtures of the service tests: the release binaries built by scripts/test.sh,
-servers on free loopback ports and unique iceoryx2 prefixes."""
+"""Shared fixtures of the Python tests: where the built programs are, and one run
+of the paper's experiment that several tests read; for the service tests, the
+release binaries built by scripts/test.sh, servers on free loopback ports and unique
+iceoryx2 prefixes."""
 
 import glob
+import json
 import os
 import socket
 import subprocess
@@ -12,6 +15,38 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
+
+
+def target_dir() -> Path:
+    """Cargo's target directory (CARGO_TARGET_DIR if set)."""
+    return Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
+
+
+@pytest.fixture(scope="session")
+def pendubot_bin() -> Path:
+    """The release `pendubot` program (scripts/test.sh builds it)."""
+    path = Path(os.environ.get("PENDUBOT_BIN", target_dir() / "release" / "pendubot"))
+    if not path.exists():
+        pytest.fail(f"{path} is missing: build it with `cargo build --release -p pendubot-cli`")
+    return path
+
+
+@pytest.fixture(scope="session")
+def paper_run(pendubot_bin, tmp_path_factory):
+    """`pendubot run` of the whole experiment: (output directory, metrics from stdout)."""
+    out = tmp_path_factory.mktemp("paper")
+    done = subprocess.run(
+        [str(pendubot_bin), "run", "--out", str(out), "--json"],
+        check=True,
+        capture_output=True,
+        text=True,
+        stdin=subprocess.DEVNULL,
+    )
+    return out, json.loads(done.stdout)
+
+
+# --- the service (issue 4) ---------------------------------------------------
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 
