@@ -29,7 +29,7 @@ pub struct ServiceArgs {
     /// Pace the plant at the sample rate of wall time and count deadline misses.
     #[arg(long)]
     pub realtime: bool,
-    /// A request without a reply fails after this long [s].
+    /// A request without a reply fails after this long (s).
     #[arg(long, default_value_t = 2.0)]
     pub service_timeout: f64,
     /// iceoryx2 prefix (the service's --iceoryx2-prefix).

@@ -95,7 +95,7 @@ impl ServiceClient {
         Ok(reply.message)
     }
 
-    /// The session's sample time [s].
+    /// The session's sample time (s).
     pub fn sample_time(&self) -> f64 {
         self.sample_time
     }

@@ -34,7 +34,7 @@ pub type IoxListener = Listener<ipc::Service>;
 /// An event notifier.
 pub type IoxNotifier = Notifier<ipc::Service>;
 
-/// Largest reset payload and reset reply [bytes].
+/// Largest reset payload and reset reply (bytes).
 pub const MAX_RESET_LEN: usize = 64 * 1024;
 
 /// How to reach iceoryx2.

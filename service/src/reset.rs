@@ -1,7 +1,7 @@
 //! The reset payload of protocol v1: empty for the defaults, or UTF-8 JSON
 //! `{"version": 1, "controller": {...}, "trajectory": {...}}` where every key is
 //! optional and `controller` / `trajectory` have exactly the shape of the
-//! `[controller]` and `[trajectory]` tables of the experiment's TOML config
+//! `\[controller\]` and `\[trajectory\]` tables of the experiment's TOML config
 //! (`adrc::ControllerConfig`, `adrc::Schedule`). Unknown keys are refused.
 
 use adrc::{ControllerConfig, Schedule};

@@ -12,7 +12,7 @@ use crate::reset::ResetParameters;
 use crate::status::Status;
 use crate::wire::{ResetReply, StepReply, StepRequest, SEQ_UNKNOWN};
 
-/// Allowed |t − seq × sample_time| [s].
+/// Allowed |t − seq × sample_time| (s).
 pub const TIME_TOLERANCE: f64 = 1e-9;
 
 /// The running session of an instance.

@@ -9,20 +9,20 @@ pub struct RoundTrips {
     nanos: Vec<u64>,
 }
 
-/// The summary of [`RoundTrips`] [µs].
+/// The summary of [`RoundTrips`] (µs).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct RoundTripSummary {
     /// Number of round trips.
     pub count: usize,
-    /// Median [µs].
+    /// Median (µs).
     pub p50_us: f64,
-    /// 99th percentile [µs].
+    /// 99th percentile (µs).
     pub p99_us: f64,
-    /// 99.9th percentile [µs].
+    /// 99.9th percentile (µs).
     pub p999_us: f64,
-    /// Largest [µs].
+    /// Largest (µs).
     pub max_us: f64,
-    /// Mean [µs].
+    /// Mean (µs).
     pub mean_us: f64,
 }
 

@@ -14,9 +14,9 @@ use crate::status::Status;
 
 /// The protocol version this crate speaks (the `v1` of the key expressions).
 pub const PROTOCOL_VERSION: u64 = 1;
-/// Size of a step request on the wire [bytes].
+/// Size of a step request on the wire (bytes).
 pub const STEP_REQUEST_LEN: usize = 32;
-/// Size of a step reply on the wire [bytes].
+/// Size of a step reply on the wire (bytes).
 pub const STEP_REPLY_LEN: usize = 56;
 /// The `seq` of a reply to a request too short or too long to read a `seq` from.
 pub const SEQ_UNKNOWN: u64 = u64::MAX;
@@ -29,11 +29,11 @@ pub struct StepRequest {
     /// Sample index k: 0, 1, 2, ... after a reset (bytes 0..8, u64).
     #[serde(with = "postcard::fixint::le")]
     pub seq: u64,
-    /// t_k = k × sample_time [s] (bytes 8..16, f64).
+    /// t_k = k × sample_time (s) (bytes 8..16, f64).
     pub t: f64,
-    /// Measured θ1 [rad], from the horizontal; upright is π/2 (bytes 16..24, f64).
+    /// Measured θ1 (rad), from the horizontal; upright is π/2 (bytes 16..24, f64).
     pub theta1: f64,
-    /// Measured θ2 [rad], link 2 relative to link 1 (bytes 24..32, f64).
+    /// Measured θ2 (rad), link 2 relative to link 1 (bytes 24..32, f64).
     pub theta2: f64,
 }
 
@@ -48,15 +48,15 @@ pub struct StepReply {
     /// A [`Status`] code; 0 is success (bytes 8..16, u64).
     #[serde(with = "postcard::fixint::le")]
     pub status: u64,
-    /// Torque τ1 [N·m]; 0 unless status is 0 (bytes 16..24, f64).
+    /// Torque τ1 (N·m); 0 unless status is 0 (bytes 16..24, f64).
     pub tau1: f64,
-    /// Flat output f_δ [rad] (bytes 24..32, f64).
+    /// Flat output f_δ (rad) (bytes 24..32, f64).
     pub flat_output: f64,
-    /// Reference f*(t_k) [rad] (bytes 32..40, f64).
+    /// Reference f*(t_k) (rad) (bytes 32..40, f64).
     pub flat_reference: f64,
-    /// Tracking error e_f0 = f_δ − f* [rad] (bytes 40..48, f64).
+    /// Tracking error e_f0 = f_δ − f* (rad) (bytes 40..48, f64).
     pub tracking_error: f64,
-    /// ẑ1, the ESO's total-disturbance estimate [rad/s⁴] (bytes 48..56, f64).
+    /// ẑ1, the ESO's total-disturbance estimate (rad/s⁴) (bytes 48..56, f64).
     pub disturbance_estimate: f64,
 }
 

@@ -46,7 +46,7 @@ struct Args {
     /// Turn zenoh multicast scouting on (off by default).
     #[arg(long)]
     multicast_scouting: bool,
-    /// Free a session whose client has been silent this long [s].
+    /// Free a session whose client has been silent this long (s).
     #[arg(long, default_value_t = 5.0)]
     session_timeout: f64,
     /// iceoryx2 prefix of every shared-memory file (keep unrelated setups apart).

@@ -38,7 +38,7 @@ const ECHO: &str = "bench/echo";
 struct Args {
     #[command(subcommand)]
     command: Option<Cmd>,
-    /// Paced run length [s] (1 kHz).
+    /// Paced run length (s) (1 kHz).
     #[arg(long, default_value_t = 60.0)]
     duration: f64,
     /// Back-to-back round trips.
