@@ -31,7 +31,7 @@ pub struct LinkArgs {
     pub fmu: Option<PathBuf>,
     /// With `--controller zenoh|iceoryx2`: how to reach the service.
     #[command(flatten)]
-    pub service: crate::service_link::ServiceArgs,
+    pub service: Box<crate::service_link::ServiceArgs>,
 }
 
 /// A controller link as the program uses it: it also reports on itself after a run

@@ -142,3 +142,14 @@ fn zenoh_liveliness_token_while_serving_and_withdrawn_at_shutdown() {
     assert_eq!(sample.kind(), SampleKind::Delete);
     assert_eq!(sample.key_expr().as_str(), key);
 }
+
+#[test]
+fn zenoh_over_a_unix_socket() {
+    let path = std::env::temp_dir().join(format!(
+        "adrc-{}-{}.sock",
+        std::process::id(),
+        common::free_port()
+    ));
+    instances_never_mix(Target::Zenoh(format!("unixsock-stream/{}", path.display())));
+    assert!(!path.exists(), "{} left behind", path.display());
+}
