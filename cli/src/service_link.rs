@@ -26,6 +26,9 @@ pub struct ServiceArgs {
     /// zenoh JSON5 configuration file for the client session.
     #[arg(long)]
     pub zenoh_config: Option<std::path::PathBuf>,
+    /// Offer zenoh's low-latency transport (used if the service offers it too).
+    #[arg(long)]
+    pub zenoh_lowlatency: bool,
     /// Pace the plant at the sample rate of wall time and count deadline misses.
     #[arg(long)]
     pub realtime: bool,
@@ -64,6 +67,7 @@ impl ServiceLink {
         let options = ZenohOptions {
             config_file: args.zenoh_config.clone(),
             connect: args.connect.clone(),
+            lowlatency: args.zenoh_lowlatency,
             ..ZenohOptions::default()
         };
         let t =

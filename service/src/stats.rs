@@ -58,7 +58,8 @@ impl RoundTrips {
             if n == 0 {
                 return 0.0;
             }
-            let i = ((p / 100.0) * n as f64).ceil() as usize;
+            // The 1e-9 keeps p × n that is an integer from rounding up.
+            let i = ((p / 100.0) * n as f64 - 1e-9).ceil() as usize;
             v[i.clamp(1, n) - 1] as f64 / 1e3
         };
         let mean = if n == 0 {

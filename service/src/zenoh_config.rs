@@ -19,6 +19,9 @@ pub struct ZenohOptions {
     pub connect: Vec<String>,
     /// Multicast scouting; off unless asked for.
     pub multicast_scouting: bool,
+    /// Offer zenoh's low-latency unicast transport (and turn QoS off, which it
+    /// requires). Negotiated: a peer that does not offer it gets the normal transport.
+    pub lowlatency: bool,
 }
 
 /// A zenoh configuration error, naming what was wrong.
@@ -58,6 +61,10 @@ impl ZenohOptions {
                 "scouting/multicast/enabled",
                 self.multicast_scouting.to_string(),
             )?;
+        }
+        if self.lowlatency {
+            set(&mut config, "transport/unicast/lowlatency", "true".into())?;
+            set(&mut config, "transport/unicast/qos/enabled", "false".into())?;
         }
         Ok(config)
     }

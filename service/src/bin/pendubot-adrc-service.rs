@@ -46,6 +46,9 @@ struct Args {
     /// Turn zenoh multicast scouting on (off by default).
     #[arg(long)]
     multicast_scouting: bool,
+    /// Offer zenoh's low-latency transport (negotiated with each client).
+    #[arg(long)]
+    zenoh_lowlatency: bool,
     /// Free a session whose client has been silent this long (s).
     #[arg(long, default_value_t = 5.0)]
     session_timeout: f64,
@@ -81,6 +84,7 @@ fn run(args: Args) -> Result<(), String> {
                 listen: listen.clone(),
                 connect: args.connect.clone(),
                 multicast_scouting: args.multicast_scouting,
+                lowlatency: args.zenoh_lowlatency,
             };
             let server = ZenohServer::start(&options, &args.instances, timeout).map_err(|e| e.to_string())?;
             println!(

@@ -47,6 +47,12 @@ struct Args {
     /// Busy-poll iceoryx2 on both sides.
     #[arg(long)]
     busy_poll: bool,
+    /// zenoh's low-latency transport on both sides.
+    #[arg(long)]
+    zenoh_lowlatency: bool,
+    /// Only these transports (`zenoh`, `iceoryx2`); default both.
+    #[arg(long)]
+    only: Option<String>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -62,6 +68,8 @@ enum Cmd {
         /// `zenoh` or `iceoryx2`.
         #[arg(long)]
         transport: String,
+        #[arg(long)]
+        zenoh_lowlatency: bool,
     },
 }
 
@@ -126,9 +134,10 @@ impl RoundTrip for BareIox {
     }
 }
 
-fn echo_server(listen: &str, prefix: &str, busy_poll: bool, iceoryx2: bool) {
+fn echo_server(listen: &str, prefix: &str, busy_poll: bool, iceoryx2: bool, lowlatency: bool) {
     let options = ZenohOptions {
         listen: vec![listen.to_owned()],
+        lowlatency,
         ..ZenohOptions::default()
     };
     let session = zenoh::open(options.config("peer").unwrap()).wait().unwrap();
@@ -252,15 +261,23 @@ fn main() {
         prefix,
         busy_poll,
         transport,
+        zenoh_lowlatency,
     }) = &args.command
     {
-        echo_server(listen, prefix, *busy_poll, transport == "iceoryx2");
+        echo_server(
+            listen,
+            prefix,
+            *busy_poll,
+            transport == "iceoryx2",
+            *zenoh_lowlatency,
+        );
         return;
     }
     let prefix = format!("adrcbench{}_", std::process::id());
     let timeout = Duration::from_secs(2);
     let zopt = |ep: &str| ZenohOptions {
         connect: vec![ep.to_owned()],
+        lowlatency: args.zenoh_lowlatency,
         ..ZenohOptions::default()
     };
     let iopt = Iceoryx2Options {
@@ -277,7 +294,11 @@ fn main() {
     );
     println!("|---|---|---|---:|---:|---:|---:|---:|---:|---:|");
     let mut results = std::collections::BTreeMap::new();
-    for transport in ["iceoryx2", "zenoh"] {
+    let transports: Vec<&str> = ["iceoryx2", "zenoh"]
+        .into_iter()
+        .filter(|t| args.only.as_deref().is_none_or(|o| o == *t))
+        .collect();
+    for &transport in &transports {
         for path in ["protocol v1", "bare ping-pong"] {
             // One server process at a time, so that nothing else spins or wakes.
             let endpoint = format!("tcp/127.0.0.1:{}", free_port());
@@ -286,6 +307,7 @@ fn main() {
                 c.args(["--instance", "bench"]);
                 if transport == "zenoh" {
                     c.args(["--transport", "zenoh", "--listen", &endpoint]);
+                    c.args(args.zenoh_lowlatency.then_some("--zenoh-lowlatency"));
                 } else {
                     c.args(["--transport", "iceoryx2", "--iceoryx2-prefix", &prefix]);
                 }
@@ -303,6 +325,7 @@ fn main() {
                     "--transport",
                     transport,
                 ]);
+                c.args(args.zenoh_lowlatency.then_some("--zenoh-lowlatency"));
                 c.args(args.busy_poll.then_some("--busy-poll"))
                     .stdin(Stdio::piped());
                 c
@@ -344,7 +367,7 @@ fn main() {
     println!();
     println!("| transport | mode | protocol / bare, p50 | protocol / bare, p99 | protocol / bare, mean |");
     println!("|---|---|---:|---:|---:|");
-    for transport in ["iceoryx2", "zenoh"] {
+    for &transport in &transports {
         for (mode, _, _) in modes {
             let p = results[&(transport, mode, "protocol v1")];
             let b = results[&(transport, mode, "bare ping-pong")];
