@@ -1,7 +1,9 @@
 //! `service-bench`: round trips of protocol v1 against `pendubot-adrc-service`,
 //! and of a bare ping-pong of the same payload sizes (32 bytes out, 56 back) over
 //! the same transports, same wait/notify scheme and same settings, in one run:
-//! paced at 1 kHz for `--duration` seconds and back-to-back. Release build only:
+//! paced at 1 kHz for `--duration` seconds and back-to-back, the two paths in
+//! alternating blocks of 1000 round trips so that both see the same load (one after
+//! the other with `--busy-poll`, so that only one server spins). Release build only:
 //! `cargo run --release -p service --bin service-bench`.
 
 use std::process::{Child, Command, Stdio};
@@ -201,37 +203,54 @@ fn echo_server(listen: &str, prefix: &str, busy_poll: bool, iceoryx2: bool, lowl
     }
 }
 
-fn measure(link: &mut dyn RoundTrip, paced: Option<Duration>, n: u64) -> (RoundTripSummary, u64) {
-    let mut rt = RoundTrips::with_capacity(n as usize);
-    for k in 0..200 {
-        link.round_trip(k); // warm-up (part of the same session's sequence)
+/// Round trips over `links`, `n` each, in alternating blocks of `chunk` so that
+/// every link sees the same load on the machine; paced at 1 kHz or back-to-back.
+fn measure(
+    links: &mut [Box<dyn RoundTrip>],
+    paced: bool,
+    n: u64,
+    chunk: u64,
+) -> Vec<(RoundTripSummary, u64)> {
+    let mut rts: Vec<RoundTrips> = links
+        .iter()
+        .map(|_| RoundTrips::with_capacity(n as usize))
+        .collect();
+    let mut misses = vec![0u64; links.len()];
+    let mut next = vec![0u64; links.len()];
+    for (i, link) in links.iter_mut().enumerate() {
+        for _ in 0..200 {
+            link.round_trip(next[i]); // warm-up, part of the same session's sequence
+            next[i] += 1;
+        }
     }
     let start = Instant::now();
-    let mut misses = 0;
-    for k in 0..n {
-        if paced.is_some() {
-            let slot = start + Duration::from_secs_f64(k as f64 * 1e-3);
+    let total = n * links.len() as u64;
+    for slot in 0..total {
+        let i = ((slot / chunk) % links.len() as u64) as usize;
+        if paced {
+            let due = start + Duration::from_secs_f64(slot as f64 * 1e-3);
             loop {
                 let now = Instant::now();
-                if now >= slot {
+                if now >= due {
                     break;
                 }
-                if slot - now > Duration::from_micros(200) {
-                    std::thread::sleep(slot - now - Duration::from_micros(100));
+                if due - now > Duration::from_micros(200) {
+                    std::thread::sleep(due - now - Duration::from_micros(100));
                 } else {
                     std::hint::spin_loop();
                 }
             }
         }
         let t0 = Instant::now();
-        link.round_trip(200 + k);
+        links[i].round_trip(next[i]);
         let d = t0.elapsed();
+        next[i] += 1;
         if d > Duration::from_millis(1) {
-            misses += 1;
+            misses[i] += 1;
         }
-        rt.record(d);
+        rts[i].record(d);
     }
-    (rt.summary(), misses)
+    rts.iter().zip(misses).map(|(r, m)| (r.summary(), m)).collect()
 }
 
 fn sibling(name: &str) -> std::path::PathBuf {
@@ -298,70 +317,89 @@ fn main() {
         .into_iter()
         .filter(|t| args.only.as_deref().is_none_or(|o| o == *t))
         .collect();
+    let paths = ["protocol v1", "bare ping-pong"];
     for &transport in &transports {
-        for path in ["protocol v1", "bare ping-pong"] {
-            // One server process at a time, so that nothing else spins or wakes.
-            let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-            let mut cmd = if path == "protocol v1" {
-                let mut c = Command::new(sibling("pendubot-adrc-service"));
-                c.args(["--instance", "bench"]);
-                if transport == "zenoh" {
-                    c.args(["--transport", "zenoh", "--listen", &endpoint]);
-                    c.args(args.zenoh_lowlatency.then_some("--zenoh-lowlatency"));
-                } else {
-                    c.args(["--transport", "iceoryx2", "--iceoryx2-prefix", &prefix]);
-                }
-                c.args(args.busy_poll.then_some("--busy-poll"))
-                    .stderr(Stdio::null());
-                c
-            } else {
-                let mut c = Command::new(std::env::current_exe().unwrap());
-                c.args([
-                    "echo-server",
-                    "--listen",
-                    &endpoint,
-                    "--prefix",
-                    &prefix,
-                    "--transport",
-                    transport,
-                ]);
-                c.args(args.zenoh_lowlatency.then_some("--zenoh-lowlatency"));
-                c.args(args.busy_poll.then_some("--busy-poll"))
-                    .stdin(Stdio::piped());
-                c
-            };
-            let mut server = cmd
-                .stdout(Stdio::piped())
-                .spawn()
-                .expect("server next to service-bench");
-            wait_line(&mut server);
+        let endpoints: Vec<String> = paths
+            .iter()
+            .map(|_| format!("tcp/127.0.0.1:{}", free_port()))
+            .collect();
+        // Busy-polling servers must not spin at the same time: one after the other.
+        let groups: Vec<Vec<usize>> = if args.busy_poll {
+            vec![vec![0], vec![1]]
+        } else {
+            vec![vec![0, 1]]
+        };
+        for group in groups {
+            let mut servers: Vec<(Child, bool)> = group
+                .iter()
+                .map(|&p| {
+                    let endpoint = &endpoints[p];
+                    let mut cmd = if p == 0 {
+                        let mut c = Command::new(sibling("pendubot-adrc-service"));
+                        c.args(["--instance", "bench"]);
+                        if transport == "zenoh" {
+                            c.args(["--transport", "zenoh", "--listen", endpoint]);
+                            c.args(args.zenoh_lowlatency.then_some("--zenoh-lowlatency"));
+                        } else {
+                            c.args(["--transport", "iceoryx2", "--iceoryx2-prefix", &prefix]);
+                        }
+                        c.args(args.busy_poll.then_some("--busy-poll"))
+                            .stderr(Stdio::null());
+                        c
+                    } else {
+                        let mut c = Command::new(std::env::current_exe().unwrap());
+                        c.args(["echo-server", "--listen", endpoint, "--prefix", &prefix]);
+                        c.args(["--transport", transport]);
+                        c.args(args.zenoh_lowlatency.then_some("--zenoh-lowlatency"));
+                        c.args(args.busy_poll.then_some("--busy-poll"))
+                            .stdin(Stdio::piped());
+                        c
+                    };
+                    let mut child = cmd
+                        .stdout(Stdio::piped())
+                        .spawn()
+                        .expect("server next to service-bench");
+                    wait_line(&mut child);
+                    (child, p == 0)
+                })
+                .collect();
             for (mode, paced, n) in modes {
-                let mut link: Box<dyn RoundTrip> = match (transport, path) {
-                    ("zenoh", "protocol v1") => protocol(Box::new(
-                        ZenohTransport::connect(&zopt(&endpoint), "bench", timeout).unwrap(),
-                    )),
-                    ("zenoh", _) => Box::new(bare_zenoh(&zopt(&endpoint), timeout)),
-                    ("iceoryx2", "protocol v1") => protocol(Box::new(
-                        Iceoryx2Transport::connect(&iopt, "bench", timeout).unwrap(),
-                    )),
-                    _ => Box::new(bare_iox(&iopt)),
-                };
-                let (s, misses) = measure(link.as_mut(), paced, n);
-                println!(
-                    "| {transport} | {path} | {mode} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {misses} |",
-                    s.count, s.p50_us, s.p99_us, s.p999_us, s.max_us, s.mean_us
-                );
-                results.insert((transport, mode, path), s);
+                let mut links: Vec<Box<dyn RoundTrip>> = group
+                    .iter()
+                    .map(|&p| -> Box<dyn RoundTrip> {
+                        match (transport, p) {
+                            ("zenoh", 0) => protocol(Box::new(
+                                ZenohTransport::connect(&zopt(&endpoints[0]), "bench", timeout).unwrap(),
+                            )),
+                            ("zenoh", _) => Box::new(bare_zenoh(&zopt(&endpoints[1]), timeout)),
+                            (_, 0) => protocol(Box::new(
+                                Iceoryx2Transport::connect(&iopt, "bench", timeout).unwrap(),
+                            )),
+                            _ => Box::new(bare_iox(&iopt)),
+                        }
+                    })
+                    .collect();
+                let out = measure(&mut links, paced.is_some(), n, 1000);
+                for (&p, (s, misses)) in group.iter().zip(out) {
+                    let path = paths[p];
+                    println!(
+                        "| {transport} | {path} | {mode} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {misses} |",
+                        s.count, s.p50_us, s.p99_us, s.p999_us, s.max_us, s.mean_us
+                    );
+                    results.insert((transport, mode, path), s);
+                }
             }
-            if path == "protocol v1" {
-                let _ = Command::new("kill")
-                    .arg("-TERM")
-                    .arg(server.id().to_string())
-                    .status();
-            } else {
-                drop(server.stdin.take());
+            for (server, is_service) in servers.iter_mut() {
+                if *is_service {
+                    let _ = Command::new("kill")
+                        .arg("-TERM")
+                        .arg(server.id().to_string())
+                        .status();
+                } else {
+                    drop(server.stdin.take());
+                }
+                let _ = server.wait();
             }
-            let _ = server.wait();
         }
     }
     println!();
