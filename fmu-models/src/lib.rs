@@ -3,7 +3,9 @@
 //! Each model declares its variables once (a [`modeldesc::ModelDescription`]) and
 //! implements [`fmu::Model`] over the core crates; the `fmu` crate does the rest.
 //!
-//! - [`controller`]: `PendubotADRC`, the controller of the `adrc` crate.
+//! - [`controller`]: `PendubotADRC`, the controller of the `adrc` crate;
+//! - [`plant`]: `PendubotPlant`, the bundled Pendubot of the `plant` crate.
 
 pub mod controller;
+pub mod plant;
 pub mod units;

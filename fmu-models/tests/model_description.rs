@@ -126,6 +126,21 @@ fn the_controller_description_reads_back_as_its_table() {
 }
 
 #[test]
+fn the_plant_description_reads_back_as_its_table() {
+    let md = fmu_models::plant::description();
+    check_round_trip(&md);
+    for name in ["tau1", "tau2_disturbance"] {
+        assert_eq!(md.by_name(name).unwrap().causality, Causality::Input);
+    }
+    for name in ["theta1", "theta2", "omega1", "omega2", "energy"] {
+        let v = md.by_name(name).unwrap();
+        assert_eq!(v.causality, Causality::Output);
+        assert!(v.depends_on.is_empty(), "{name} has no direct feedthrough");
+    }
+    assert_eq!(md.by_name("substeps").unwrap().var_type(), VarType::Integer);
+}
+
+#[test]
 fn the_documentation_lists_every_variable_and_the_semantics() {
     let md = fmu_models::controller::description();
     let html = modeldesc::html::write(&md);

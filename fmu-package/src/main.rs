@@ -19,10 +19,16 @@ struct Product {
     description: fn() -> ModelDescription,
 }
 
-const PRODUCTS: &[Product] = &[Product {
-    package: "fmu-adrc",
-    description: fmu_models::controller::description,
-}];
+const PRODUCTS: &[Product] = &[
+    Product {
+        package: "fmu-adrc",
+        description: fmu_models::controller::description,
+    },
+    Product {
+        package: "fmu-plant",
+        description: fmu_models::plant::description,
+    },
+];
 
 fn target_dir() -> PathBuf {
     match std::env::var_os("CARGO_TARGET_DIR") {
