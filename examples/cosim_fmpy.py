@@ -14,6 +14,7 @@ the plant, then step both FMUs from t_k by 1 ms.
 import argparse
 import json
 import math
+import os
 import time
 from pathlib import Path
 
@@ -45,8 +46,9 @@ def push(t):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--controller", default="target/fmu/PendubotADRC.fmu")
-    parser.add_argument("--plant", default="target/fmu/PendubotPlant.fmu")
+    fmus = Path(os.environ.get("CARGO_TARGET_DIR", "target")) / "fmu"  # where fmu-package puts them
+    parser.add_argument("--controller", default=str(fmus / "PendubotADRC.fmu"))
+    parser.add_argument("--plant", default=str(fmus / "PendubotPlant.fmu"))
     parser.add_argument("--out", default="out/cosim")
     parser.add_argument("--duration", type=float, default=50.0)
     args = parser.parse_args()

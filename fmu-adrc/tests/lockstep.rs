@@ -225,3 +225,33 @@ fn an_external_reference_is_used_when_switched_on() {
         c.do_step(sample_instant(k, 1e-3), 1e-3).unwrap();
     }
 }
+
+#[test]
+fn outputs_in_initialization_mode_use_the_parameters_set_so_far() {
+    let fmu = common::fmu();
+    let mut c = fmu.instantiate("init", false).unwrap();
+    c.setup_experiment(0.0, None).unwrap();
+    c.enter_initialization_mode().unwrap();
+    let vr = |n: &str| fmu.real_vr(n).unwrap();
+    c.set_real(&[vr("theta1"), vr("theta2"), vr("zeta_c")], &[1.6, -0.02, 1.2])
+        .unwrap();
+    let mut y = [0.0];
+    c.get_real(&[vr("tau1")], &mut y).unwrap();
+    let mut config = ControllerConfig::default();
+    config.control.zeta_c = 1.2;
+    let ctrl = Controller::new(&config, Schedule::paper(&config.model.betas())).unwrap();
+    let m = Measurement {
+        theta1: 1.6,
+        theta2: -0.02,
+    };
+    assert_eq!(y[0].to_bits(), ctrl.evaluate(m).unwrap().tau1.to_bits());
+    // A parameter set after that is taken into account at the next read.
+    c.set_real(&[vr("omega_c")], &[5.0]).unwrap();
+    c.get_real(&[vr("tau1")], &mut y).unwrap();
+    config.control.omega_c = 5.0;
+    let ctrl = Controller::new(&config, Schedule::paper(&config.model.betas())).unwrap();
+    assert_eq!(y[0].to_bits(), ctrl.evaluate(m).unwrap().tau1.to_bits());
+    c.exit_initialization_mode().unwrap();
+    c.get_real(&[vr("tau1")], &mut y).unwrap();
+    assert_eq!(y[0].to_bits(), ctrl.evaluate(m).unwrap().tau1.to_bits());
+}
