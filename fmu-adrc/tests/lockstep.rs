@@ -42,6 +42,7 @@ fn a_changed_configuration_reaches_the_fmu() {
     let mut config = experiment(6.0);
     config.controller.eso.alpha1 = 5.0;
     config.controller.torque_limit = Some(0.05);
+    config.controller.discretisation = adrc::Discretisation::ZeroOrderHold;
     let inproc = plant::run(&config, &mut InProcess(config.controller().unwrap())).unwrap();
     let via_fmu = plant::run(&config, &mut fmu_link(&config)).unwrap();
     assert_eq!(inproc.trace, via_fmu.trace);

@@ -13,8 +13,8 @@
 use std::f64::consts::FRAC_PI_2;
 
 use adrc::{
-    sample_instant, Controller, ControllerConfig, ControllerError, ControllerState, Measurement, Schedule,
-    Segment, StepError,
+    sample_instant, Controller, ControllerConfig, ControllerError, ControllerState, Discretisation,
+    Measurement, Schedule, Segment, StepError,
 };
 use fmu::{Model, ModelError, Unavailable, Values};
 use modeldesc::{Capabilities, DefaultExperiment, ModelDescription, Start, Variable};
@@ -76,6 +76,8 @@ pub mod vr {
     pub const ESO_EXTENDED_STATES: u32 = 0;
     /// Integer: number of segments in use.
     pub const SCHEDULE_SEGMENTS: u32 = 1;
+    /// Integer: the observers' discretisation (see [`super::DISCRETISATIONS`]).
+    pub const DISCRETISATION: u32 = 2;
     /// Boolean: take f*, f̈* from the inputs.
     pub const EXTERNAL_REFERENCE: u32 = 0;
 }
@@ -117,6 +119,18 @@ const SEGMENT_NAMES: [[&str; 3]; MAX_SEGMENTS] = {
     }
     seg!(1, 2, 3, 4, 5, 6, 7, 8)
 };
+
+/// The values of the Integer parameter `discretisation`, by index.
+pub const DISCRETISATIONS: [(Discretisation, &str); 2] = [
+    (
+        Discretisation::ForwardEuler,
+        "forward Euler, ERRATA.md's reading (the default)",
+    ),
+    (
+        Discretisation::ZeroOrderHold,
+        "exact zero-order hold of the linear observers (not the paper's)",
+    ),
+];
 
 /// The documentation of the lockstep semantics (HTML), for
 /// documentation/index.html.
@@ -263,6 +277,25 @@ pub fn description() -> ModelDescription {
         )
         .describe(format!("Number of schedule segments in use (0..={MAX_SEGMENTS})")),
         Variable::parameter(
+            "discretisation",
+            vr::DISCRETISATION,
+            Start::Integer(
+                DISCRETISATIONS
+                    .iter()
+                    .position(|(d, _)| *d == config.discretisation)
+                    .expect("listed") as i32,
+            ),
+        )
+        .describe(format!(
+            "Discretisation of the observers: {}",
+            DISCRETISATIONS
+                .iter()
+                .enumerate()
+                .map(|(i, (_, text))| format!("{i} = {text}"))
+                .collect::<Vec<_>>()
+                .join("; ")
+        )),
+        Variable::parameter(
             "external_reference",
             vr::EXTERNAL_REFERENCE,
             Start::Boolean(false),
@@ -356,6 +389,17 @@ pub fn config_from(values: &Values) -> Result<(ControllerConfig, Schedule, bool)
         )));
     }
     config.eso.extended_states = extended as usize;
+    let d = values.integer[vr::DISCRETISATION as usize];
+    config.discretisation = usize::try_from(d)
+        .ok()
+        .and_then(|i| DISCRETISATIONS.get(i))
+        .map(|(d, _)| *d)
+        .ok_or_else(|| {
+            ModelError(format!(
+                "parameter `discretisation` must be between 0 and {}, got {d}",
+                DISCRETISATIONS.len() - 1
+            ))
+        })?;
     let count = values.integer[vr::SCHEDULE_SEGMENTS as usize];
     if !(0..=MAX_SEGMENTS as i32).contains(&count) {
         return Err(ModelError(format!(
@@ -414,6 +458,10 @@ pub fn parameters(
     }
     values.integer[vr::ESO_EXTENDED_STATES as usize] = config.eso.extended_states as i32;
     values.integer[vr::SCHEDULE_SEGMENTS as usize] = schedule.segments.len() as i32;
+    values.integer[vr::DISCRETISATION as usize] = DISCRETISATIONS
+        .iter()
+        .position(|(d, _)| *d == config.discretisation)
+        .expect("every discretisation is listed") as i32;
     values.boolean[vr::EXTERNAL_REFERENCE as usize] = false;
     Ok(md
         .variables
@@ -648,6 +696,7 @@ mod tests {
         config.eso.alpha1 = 5.0;
         config.torque_limit = Some(0.7);
         config.model.m2 = 0.2;
+        config.discretisation = Discretisation::ZeroOrderHold;
         let schedule = Schedule::constant(0.1);
         let md = description();
         let mut values = Values::start(&md);
