@@ -8,6 +8,7 @@ use crate::fmi2::Fmi2Binding;
 
 /// An FMU could not be loaded.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum LoadError {
     /// A file could not be read.
     #[error("{path}: {source}")]
@@ -104,6 +105,14 @@ impl Fmu {
                 .map_err(archive_error)?;
             let root = dir.path().to_owned();
             return Self::load_unpacked(&root, Some(dir)).map(std::sync::Arc::new);
+        }
+        if !path.extension().is_some_and(|e| e == "so") {
+            return Err(LoadError::Archive {
+                path: path.to_owned(),
+                message: "not an FMU: expected a .fmu archive, an unpacked FMU directory or its \
+                          binaries/linux64/<model>.so"
+                    .into(),
+            });
         }
         let root = path
             .parent()
@@ -223,5 +232,28 @@ impl Fmu {
     /// The value reference of the Boolean variable `name`.
     pub fn boolean_vr(&self, name: &str) -> Option<u32> {
         self.vr(name, "Boolean")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn what_is_not_an_fmu_is_a_clear_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let text = dir.path().join("notes.txt");
+        std::fs::write(&text, "hello").unwrap();
+        let err = Fmu::load(&text).unwrap_err().to_string();
+        assert!(err.contains("not an FMU"), "{err}");
+        let fake = dir.path().join("fake.fmu");
+        std::fs::write(&fake, "not a zip").unwrap();
+        assert!(matches!(Fmu::load(&fake).unwrap_err(), LoadError::Archive { .. }));
+        let err = Fmu::load(dir.path()).unwrap_err().to_string();
+        assert!(err.contains("modelDescription.xml"), "{err}");
+        assert!(matches!(
+            Fmu::load(dir.path().join("missing.fmu")).unwrap_err(),
+            LoadError::Io { .. }
+        ));
     }
 }
