@@ -106,7 +106,7 @@ impl Fmu {
             let root = dir.path().to_owned();
             return Self::load_unpacked(&root, Some(dir)).map(std::sync::Arc::new);
         }
-        if !path.extension().is_some_and(|e| e == "so") {
+        if path.extension().is_none_or(|e| e != "so") {
             return Err(LoadError::Archive {
                 path: path.to_owned(),
                 message: "not an FMU: expected a .fmu archive, an unpacked FMU directory or its \
