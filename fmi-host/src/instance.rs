@@ -101,6 +101,28 @@ impl Instance {
         logging_on: bool,
         echo: bool,
     ) -> Result<Self, CallError> {
+        Self::new_of_type(
+            fmu,
+            fmi2::fmi2Type_fmi2CoSimulation,
+            name,
+            guid,
+            resource_location,
+            logging_on,
+            echo,
+        )
+    }
+
+    /// As [`Instance::new`], with the `fmuType` argument chosen too (to check that
+    /// an FMU refuses a type it does not implement).
+    pub fn new_of_type(
+        fmu: Arc<Fmu>,
+        fmu_type: fmi2::fmi2Type,
+        name: Option<&str>,
+        guid: Option<&str>,
+        resource_location: Option<&str>,
+        logging_on: bool,
+        echo: bool,
+    ) -> Result<Self, CallError> {
         let cstring = |s: Option<&str>| s.map(|s| CString::new(s).expect("no NUL"));
         let (name_c, guid_c, res_c) = (cstring(name), cstring(guid), cstring(resource_location));
         let ptr = |s: &Option<CString>| s.as_ref().map_or(std::ptr::null(), |s| s.as_ptr());
@@ -120,7 +142,7 @@ impl Instance {
         let c = unsafe {
             fmu.binding.fmi2Instantiate(
                 ptr(&name_c),
-                fmi2::fmi2Type_fmi2CoSimulation,
+                fmu_type,
                 ptr(&guid_c),
                 ptr(&res_c),
                 &*callbacks,

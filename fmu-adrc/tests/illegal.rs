@@ -128,7 +128,18 @@ fn a_wrong_guid_a_bad_name_or_a_missing_logger_give_null() {
         );
         assert!(c.is_null());
     }
-    // Model Exchange is refused.
+    // Model Exchange is refused: the FMU is Co-Simulation only.
+    let err = Instance::new_of_type(
+        fmu.clone(),
+        fmi2::fmi2Type_fmi2ModelExchange,
+        Some("x"),
+        Some(&guid),
+        None,
+        false,
+        false,
+    )
+    .unwrap_err();
+    assert!(err.message.contains("Co-Simulation only"), "{}", err.message);
     // Resource locations: NULL, empty, file:/ and file:/// are all fine.
     for location in [
         None,
