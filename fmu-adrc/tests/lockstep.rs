@@ -195,6 +195,42 @@ fn reset_returns_to_the_start_values() {
 }
 
 #[test]
+fn reset_brings_back_the_start_values_of_parameters_and_inputs_too() {
+    let fmu = common::fmu();
+    let vr = |n: &str| fmu.real_vr(n).unwrap();
+    let mut c = fmu.instantiate("reset-parameters", false).unwrap();
+    c.setup_experiment(2.0, None).unwrap();
+    c.enter_initialization_mode().unwrap();
+    c.set_real(&[vr("omega_c"), vr("theta1")], &[5.0, 1.2]).unwrap();
+    c.set_integer(&[fmu.integer_vr("eso_extended_states").unwrap()], &[3])
+        .unwrap();
+    c.set_boolean(&[fmu.boolean_vr("external_reference").unwrap()], &[true])
+        .unwrap();
+    c.exit_initialization_mode().unwrap();
+    c.do_step(2.0, 5e-3).unwrap();
+    c.reset().unwrap();
+    c.setup_experiment(0.0, None).unwrap();
+    c.enter_initialization_mode().unwrap();
+    let (mut r, mut i, mut b) = ([0.0; 2], [0], [true]);
+    c.get_real(&[vr("omega_c"), vr("theta1")], &mut r).unwrap();
+    c.get_integer(&[fmu.integer_vr("eso_extended_states").unwrap()], &mut i)
+        .unwrap();
+    c.get_boolean(&[fmu.boolean_vr("external_reference").unwrap()], &mut b)
+        .unwrap();
+    let config = ControllerConfig::default();
+    assert_eq!(r, [config.control.omega_c, FRAC_PI_2]);
+    assert_eq!(i, [config.eso.extended_states as i32]);
+    assert_eq!(b, [false]);
+    c.exit_initialization_mode().unwrap();
+    // The start time is the new one, and the controller the default one.
+    let inputs = [vr("theta1"), vr("theta2")];
+    let got: Vec<u64> = (0..500)
+        .map(|k| one_sample(&mut c, inputs, vr("tau1"), k, measurement(k, 0.5)).to_bits())
+        .collect();
+    assert_eq!(got, reference(0.5, 500));
+}
+
+#[test]
 fn an_external_reference_is_used_when_switched_on() {
     let fmu = common::fmu();
     let mut c = fmu.instantiate("external", false).unwrap();
