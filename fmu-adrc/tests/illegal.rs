@@ -168,6 +168,30 @@ fn a_step_that_is_not_a_multiple_of_the_sample_period_is_refused() {
 }
 
 #[test]
+fn a_step_past_the_stop_time_is_refused() {
+    let mut c = fresh("stop");
+    c.setup_experiment(0.0, Some(0.003)).unwrap();
+    c.enter_initialization_mode().unwrap();
+    c.exit_initialization_mode().unwrap();
+    c.do_step(0.0, 2e-3).unwrap();
+    // Ending at the stop time, up to rounding, is fine.
+    c.do_step(2e-3, 1e-3 * (1.0 + 1e-12)).unwrap();
+    let err = c.do_step(3e-3, 1e-3).unwrap_err();
+    assert_eq!(err.status, Status::Error);
+    assert!(
+        last_message(&c).contains("past the stopTime 0.003"),
+        "{}",
+        last_message(&c)
+    );
+    // fmi2Reset forgets it; without a stop time any step is fine.
+    c.reset().unwrap();
+    c.setup_experiment(0.0, None).unwrap();
+    c.enter_initialization_mode().unwrap();
+    c.exit_initialization_mode().unwrap();
+    c.do_step(0.0, 10.0).unwrap();
+}
+
+#[test]
 fn a_wrong_communication_point_is_refused_and_a_rounded_one_accepted() {
     let mut c = initialised("time");
     c.do_step(0.0, 1e-3).unwrap();

@@ -149,7 +149,9 @@ inputs held; any other h is <code>fmi2Error</code> with a logged reason. So FMPy
 (the default experiment's step size) works as it is.</li>
 </ol>
 <p>currentCommunicationPoint must equal the controller's t<sub>k</sub> within 1e-9 relative (at least
-1e-9 &middot; sample_time); otherwise <code>fmi2Error</code>. A non-finite input is refused: <code>fmi2GetReal</code> of an
+1e-9 &middot; sample_time); otherwise <code>fmi2Error</code>. With a stopTime given to
+<code>fmi2SetupExperiment</code>, a step that would end past it (by more than 1e-9 relative) is
+<code>fmi2Error</code>, as FMI 2.0 requires. A non-finite input is refused: <code>fmi2GetReal</code> of an
 output depending on it and <code>fmi2DoStep</code> return <code>fmi2Error</code> with a message, and the state does not
 advance. Parameters take effect at <code>fmi2ExitInitializationMode</code>, where the controller is built; an
 invalid value is <code>fmi2Error</code> with a message naming the variable.</p>

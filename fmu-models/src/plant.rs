@@ -87,7 +87,8 @@ Coulomb friction). <code>fmi2DoStep(t, h)</code> integrates it over h with class
 0: none) and <code>tau2_disturbance</code> held over the step: the integrator of the project's plant crate,
 so that a master stepping at 1 ms reproduces <code>pendubot run</code> to the bit. Any h &gt; 0 is accepted;
 currentCommunicationPoint must be the plant's time (startTime plus the steps so far, within 1e-9
-relative). The outputs are the state after the last step and its total energy; they do not depend
+relative), and a step may not end past the stopTime of <code>fmi2SetupExperiment</code>, if one is given
+(1e-9 relative). The outputs are the state after the last step and its total energy; they do not depend
 on the inputs directly.</p>
 <p>With the controller FMU PendubotADRC, in the order of its lockstep semantics, at each t_k: read
 <code>theta1</code>, <code>theta2</code> here and set them there; get <code>tau1</code> there and set it here

@@ -217,7 +217,8 @@ pub unsafe fn set_debug_logging<M: Model>(
     }
 }
 
-/// fmi2SetupExperiment: records the start time (the instance's t_0).
+/// fmi2SetupExperiment: records the start time (the instance's t_0) and, if
+/// defined, the stop time no step may go past.
 ///
 /// # Safety
 /// As the module documentation says.
@@ -238,6 +239,7 @@ pub unsafe fn setup_experiment<M: Model>(
                 return refuse(format!("stopTime {stop_time} is before startTime {start_time}"));
             }
             inst.start_time = start_time;
+            inst.stop_time = (stop_time_defined != 0).then_some(stop_time);
             Ok(OK)
         })
     }
@@ -465,7 +467,12 @@ unsafe fn no_strings(vr: *const fmi2ValueReference, n: usize) -> Outcome {
     ))
 }
 
-/// fmi2DoStep: the model's step from `t` over `h`.
+/// Relative tolerance of the stopTime check: a step may end past stopTime by this
+/// much (rounding of t + h, as `math.isclose` in FMPy's master allows).
+pub const STOP_TIME_TOLERANCE: f64 = 1e-9;
+
+/// fmi2DoStep: the model's step from `t` over `h`; a step past the stopTime of
+/// fmi2SetupExperiment (when defined) is fmi2Error, as FMI 2.0 requires.
 ///
 /// # Safety
 /// As the module documentation says.
@@ -478,6 +485,15 @@ pub unsafe fn do_step<M: Model>(
 ) -> fmi2Status {
     unsafe {
         guarded::<M>(c, Function::DoStep, |inst| {
+            if let Some(stop) = inst.stop_time {
+                let end = t + h;
+                if end - stop > STOP_TIME_TOLERANCE * stop.abs().max(end.abs()) {
+                    return refuse(format!(
+                        "the step from {t} over {h} s ends at {end} s, past the stopTime {stop} s \
+                         of fmi2SetupExperiment"
+                    ));
+                }
+            }
             inst.model.do_step(&inst.values, t, h)?;
             inst.outputs_stale = true;
             Ok(OK)

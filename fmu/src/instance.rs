@@ -20,6 +20,8 @@ pub struct Instance<M: Model> {
     pub(crate) values: Values,
     pub(crate) model: M,
     pub(crate) start_time: f64,
+    /// fmi2SetupExperiment's stopTime, if defined: fmi2DoStep may not go past it.
+    pub(crate) stop_time: Option<f64>,
     /// The model has been built from the current parameters.
     pub(crate) built: bool,
     /// An input or the model's state changed since the outputs were computed.
@@ -42,6 +44,7 @@ impl<M: Model> Instance<M> {
             values,
             model: M::new(),
             start_time: 0.0,
+            stop_time: None,
             built: false,
             outputs_stale: true,
             unavailable: None,
@@ -59,6 +62,7 @@ impl<M: Model> Instance<M> {
         self.model = M::new();
         self.state = FmuState::Instantiated;
         self.start_time = 0.0;
+        self.stop_time = None;
         self.built = false;
         self.outputs_stale = true;
     }

@@ -128,3 +128,17 @@ def test_the_plant_refuses_non_finite_inputs(plant_fmu, plant_dir, name, value):
     assert f"`{name}` is not finite" in log.last()
     assert s.getReal([vrs["theta1"], vrs["omega1"]]) == before
     s.freeInstance()
+
+
+def test_a_step_past_the_stop_time_is_refused(plant_fmu, plant_dir):
+    log = Logged()
+    s, _, _ = slave(plant_fmu, "stop", unzipdir=plant_dir)
+    s.instantiate(callbacks=log.callbacks)
+    s.setupExperiment(startTime=0.0, stopTime=0.002)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    s.doStep(0.0, 0.002)
+    with pytest.raises(FMICallException):
+        s.doStep(0.002, 0.001)
+    assert "past the stopTime" in log.last()
+    s.freeInstance()
