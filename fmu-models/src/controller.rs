@@ -159,9 +159,6 @@ invalid value is <code>fmi2Error</code> with a message naming the variable.</p>
 the <code>schedule_segments</code> rest-to-rest moves <code>segmentI_start</code>..<code>segmentI_end</code> to
 <code>segmentI_target</code> (times from startTime); the default is the paper's schedule for the default
 physical parameters.</p>
-<p>After any <code>fmi2Error</code> the instance is in state Error: only the fmi2Get functions,
-<code>fmi2SetFMUstate</code>, the FMU-state functions, <code>fmi2Reset</code> and <code>fmi2FreeInstance</code> are allowed; any
-other call logs "illegal call sequence".</p>
 "#;
 
 /// The variable table of `PendubotADRC`: the ONE place its interface is declared.
@@ -334,7 +331,7 @@ pub fn description() -> ModelDescription {
             can_handle_variable_communication_step_size: true,
         },
         variables,
-        documentation: SEMANTICS.to_owned(),
+        documentation: format!("{SEMANTICS}{}", fmu::state::error_state_documentation()),
     }
 }
 

@@ -193,7 +193,7 @@ pub fn description() -> ModelDescription {
             can_handle_variable_communication_step_size: true,
         },
         variables,
-        documentation: SEMANTICS.to_owned(),
+        documentation: format!("{SEMANTICS}{}", fmu::state::error_state_documentation()),
     }
 }
 

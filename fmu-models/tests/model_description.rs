@@ -149,4 +149,9 @@ fn the_documentation_lists_every_variable_and_the_semantics() {
     }
     assert!(html.contains("Lockstep semantics"));
     assert!(html.contains(&md.guid()));
+    // Both FMUs document state Error from the guard's own table.
+    let plant = modeldesc::html::write(&fmu_models::plant::description());
+    for html in [&html, &plant] {
+        assert!(html.contains(&fmu::state::error_state_documentation()));
+    }
 }

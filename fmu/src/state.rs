@@ -84,6 +84,44 @@ pub enum Function {
 }
 
 impl Function {
+    /// Every function that takes an instance, in the order of the FMI 2.0 headers.
+    pub const ALL: [Function; 31] = {
+        use Function::*;
+        [
+            SetDebugLogging,
+            FreeInstance,
+            SetupExperiment,
+            EnterInitializationMode,
+            ExitInitializationMode,
+            Terminate,
+            Reset,
+            GetReal,
+            GetInteger,
+            GetBoolean,
+            GetString,
+            SetReal,
+            SetInteger,
+            SetBoolean,
+            SetString,
+            GetFMUstate,
+            SetFMUstate,
+            FreeFMUstate,
+            SerializedFMUstateSize,
+            SerializeFMUstate,
+            DeSerializeFMUstate,
+            GetDirectionalDerivative,
+            SetRealInputDerivatives,
+            GetRealOutputDerivatives,
+            DoStep,
+            CancelStep,
+            GetStatus,
+            GetRealStatus,
+            GetIntegerStatus,
+            GetBooleanStatus,
+            GetStringStatus,
+        ]
+    };
+
     /// The C name, e.g. `fmi2DoStep`.
     pub fn name(self) -> &'static str {
         use Function::*;
@@ -156,6 +194,23 @@ impl Function {
     }
 }
 
+/// The paragraph of documentation/index.html on state Error, generated from the
+/// table above so that it says exactly what the guard does.
+pub fn error_state_documentation() -> String {
+    let allowed: Vec<String> = Function::ALL
+        .iter()
+        .filter(|f| f.allowed_in(FmuState::Error))
+        .map(|f| format!("<code>{}</code>", f.name()))
+        .collect();
+    format!(
+        "<h2>After an error</h2>\n<p>After any function returned <code>fmi2Error</code> the instance is in state \
+         Error (FMI 2.0's state table): only {} are allowed. Any other call returns <code>fmi2Error</code> \
+         and logs \"illegal call sequence\" with the function's name; <code>fmi2Reset</code> (or \
+         <code>fmi2SetFMUstate</code> with a state saved before the error) brings the instance back.</p>\n",
+        allowed.join(", ")
+    )
+}
+
 #[allow(dead_code)]
 const _FATAL_IS_NEVER_ALLOWED: () = assert!(ANY_BUT_FATAL & FATAL == 0);
 
@@ -175,5 +230,15 @@ mod tests {
         assert!(!Reset.allowed_in(FmuState::Fatal));
         assert!(!CancelStep.allowed_in(FmuState::StepComplete));
         assert!(SetFMUstate.allowed_in(FmuState::Error));
+    }
+
+    #[test]
+    fn the_error_paragraph_names_exactly_the_functions_allowed_in_error() {
+        let doc = error_state_documentation();
+        for f in Function::ALL {
+            let named = doc.contains(&format!("<code>{}</code>", f.name()));
+            assert_eq!(named, f.allowed_in(FmuState::Error), "{}", f.name());
+        }
+        assert!(!doc.contains("fmi2DoStep") && !doc.contains("fmi2GetRealStatus"));
     }
 }
