@@ -142,3 +142,18 @@ def test_a_step_past_the_stop_time_is_refused(plant_fmu, plant_dir):
         s.doStep(0.002, 0.001)
     assert "past the stopTime" in log.last()
     s.freeInstance()
+
+
+def test_a_state_of_the_other_fmu_is_refused_as_foreign(plant_fmu, plant_dir):
+    s, _ = plant(plant_fmu, plant_dir)
+    state = s.getFMUstate()
+    blob = s.serializeFMUstate(state)
+    s.freeFMUstate(state)
+    s.freeInstance()
+    log = Logged()
+    c, _, _ = slave(fmu_path("PendubotADRC"), "controller")
+    c.instantiate(callbacks=log.callbacks)
+    with pytest.raises(FMICallException):
+        c.deSerializeFMUstate(blob)
+    assert "belongs to another FMU" in log.last()
+    c.freeInstance()
