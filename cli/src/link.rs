@@ -42,6 +42,12 @@ impl Link for InProcess {}
 pub fn open(args: &LinkArgs, config: &ExperimentConfig) -> Result<Box<dyn Link>, String> {
     match args.controller {
         ControllerKind::Inproc => {
+            if let Some(path) = &args.fmu {
+                return Err(format!(
+                    "--fmu {} is only used with --controller fmu (the controller is inproc)",
+                    path.display()
+                ));
+            }
             let controller = config.controller().map_err(|e| e.to_string())?;
             Ok(Box::new(InProcess(controller)))
         }

@@ -164,3 +164,21 @@ fn no_disturbance_removes_the_pulses() {
     assert!(e(&with) > 2.0 * e(&without), "{with} vs {without}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn fmu_without_controller_fmu_is_an_error_not_ignored() {
+    let dir = temp_dir("fmu-alone");
+    let out = pendubot(&[
+        "run",
+        "--fmu",
+        "some.fmu",
+        "--duration",
+        "0.01",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("--controller fmu"), "{stderr}");
+    assert!(!dir.exists(), "output written despite the error");
+}
