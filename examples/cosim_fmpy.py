@@ -15,6 +15,7 @@ import argparse
 import json
 import math
 import os
+import shutil
 import time
 from pathlib import Path
 
@@ -74,6 +75,7 @@ def main():
     for fmu in (controller, plant):
         fmu.terminate()
         fmu.freeInstance()
+        shutil.rmtree(fmu.unzipDirectory, ignore_errors=True)  # what extract() unpacked
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -4,6 +4,7 @@ examples/cosim_fmpy.py against `pendubot run`."""
 
 import csv
 import json
+import os
 import shutil
 import struct
 import subprocess
@@ -65,11 +66,15 @@ def test_validate_fmu_reports_nothing_for_the_plant(plant_fmu):
 
 def test_the_two_fmu_loop_writes_pendubot_runs_trace_to_the_bit(plant_fmu, paper_run, tmp_path):
     out, printed = paper_run
+    scratch = tmp_path / "tmp"  # where FMPy's extract() unpacks the FMUs
+    scratch.mkdir()
     subprocess.run(
         [sys.executable, str(EXAMPLE), "--controller", str(fmu_path("PendubotADRC")),
          "--plant", str(plant_fmu), "--out", str(tmp_path)],
         check=True, capture_output=True, text=True, stdin=subprocess.DEVNULL,
+        env={**os.environ, "TMPDIR": str(scratch)},
     )
+    assert list(scratch.iterdir()) == [], "the example leaves unpacked FMUs behind"
     header, rows = read(tmp_path / "trace.csv")
     expected_header, expected = read(out / "trace.csv")
     assert header == expected_header
