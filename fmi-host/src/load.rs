@@ -137,6 +137,12 @@ impl Fmu {
 
     fn load_unpacked(root: &Path, unpacked: Option<tempfile::TempDir>) -> Result<Self, LoadError> {
         let description = Self::read_description(root)?;
+        if description.model_identifier.is_empty() {
+            return Err(LoadError::Archive {
+                path: root.join("modelDescription.xml"),
+                message: "no <CoSimulation> element: not a Co-Simulation FMU".into(),
+            });
+        }
         let library = root
             .join("binaries")
             .join(PLATFORM)
@@ -251,6 +257,22 @@ mod tests {
         assert!(matches!(Fmu::load(&fake).unwrap_err(), LoadError::Archive { .. }));
         let err = Fmu::load(dir.path()).unwrap_err().to_string();
         assert!(err.contains("modelDescription.xml"), "{err}");
+        // Another FMI version, or a Model Exchange only FMU, is named as such.
+        let md = dir.path().join("modelDescription.xml");
+        std::fs::write(
+            &md,
+            r#"<fmiModelDescription fmiVersion="3.0" modelName="m" instantiationToken="{x}"/>"#,
+        )
+        .unwrap();
+        let err = Fmu::load(dir.path()).unwrap_err().to_string();
+        assert!(err.contains("fmiVersion is 3.0; only FMI 2.0"), "{err}");
+        std::fs::write(
+            &md,
+            r#"<fmiModelDescription fmiVersion="2.0" modelName="m" guid="{x}"><ModelExchange modelIdentifier="m"/></fmiModelDescription>"#,
+        )
+        .unwrap();
+        let err = Fmu::load(dir.path()).unwrap_err().to_string();
+        assert!(err.contains("not a Co-Simulation FMU"), "{err}");
         assert!(matches!(
             Fmu::load(dir.path().join("missing.fmu")).unwrap_err(),
             LoadError::Io { .. }

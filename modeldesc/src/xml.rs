@@ -22,6 +22,9 @@ pub enum ReadError {
     /// A required element or attribute is missing.
     #[error("modelDescription.xml: {0}")]
     Missing(&'static str),
+    /// A model description of another FMI version.
+    #[error("modelDescription.xml: fmiVersion is {0}; only FMI 2.0 is supported")]
+    Version(String),
 }
 
 type W = Writer<Cursor<Vec<u8>>>;
@@ -310,6 +313,9 @@ pub fn read(xml: &str) -> Result<ReadDescription, ReadError> {
         match name.as_str() {
             "fmiModelDescription" => {
                 out.fmi_version = get(&attrs, "fmiVersion").ok_or(ReadError::Missing("fmiVersion"))?;
+                if out.fmi_version != "2.0" {
+                    return Err(ReadError::Version(out.fmi_version));
+                }
                 out.model_name = get(&attrs, "modelName").ok_or(ReadError::Missing("modelName"))?;
                 out.guid = get(&attrs, "guid").ok_or(ReadError::Missing("guid"))?;
             }
