@@ -63,6 +63,9 @@ pub struct Instance {
     // Boxed: their addresses are given to the FMU, which may keep them.
     _callbacks: Box<fmi2::fmi2CallbackFunctions>,
     sink: Box<Sink>,
+    /// The sink's message count at the last [`Instance::check`]: an error is
+    /// reported with the FMU's last message only if it logged one since.
+    checked: std::cell::Cell<usize>,
 }
 
 // An instance is used from one thread at a time (FMI 2.0); it may move between
@@ -167,6 +170,7 @@ impl Instance {
             fmu,
             c,
             _callbacks: callbacks,
+            checked: std::cell::Cell::new(sink.count.load(std::sync::atomic::Ordering::Relaxed)),
             sink,
         })
     }
@@ -193,21 +197,28 @@ impl Instance {
         }
     }
 
-    /// `Ok` for fmi2OK and fmi2Warning, otherwise the status with the last message.
+    /// `Ok` for fmi2OK and fmi2Warning, otherwise the status with the message the
+    /// FMU logged for this call (its last one since the previous check), or a note
+    /// that it logged none rather than an older, unrelated message.
     #[inline]
     pub fn check(&self, function: &'static str, status: fmi2::fmi2Status) -> Result<(), CallError> {
+        let count = self.sink.count.load(std::sync::atomic::Ordering::Relaxed);
+        let logged = count != self.checked.replace(count);
         match Status::from(status) {
             Status::Ok | Status::Warning => Ok(()),
             status => Err(CallError {
                 function,
                 status,
-                message: self
-                    .sink
-                    .messages
-                    .lock()
-                    .ok()
-                    .and_then(|m| m.last().map(|m| m.message.clone()))
-                    .unwrap_or_default(),
+                message: logged
+                    .then(|| {
+                        self.sink
+                            .messages
+                            .lock()
+                            .ok()
+                            .and_then(|m| m.last().map(|m| m.message.clone()))
+                    })
+                    .flatten()
+                    .unwrap_or_else(|| "(the FMU logged no message for this call)".into()),
             }),
         }
     }

@@ -1,6 +1,7 @@
 //! Messages the FMU sends to the master's logger, kept per instance.
 
 use std::ffi::{c_char, c_void, CStr};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 use crate::fmi2;
@@ -20,6 +21,8 @@ pub struct LogMessage {
 #[derive(Debug, Default)]
 pub(crate) struct Sink {
     pub(crate) messages: Mutex<Vec<LogMessage>>,
+    /// How many messages have arrived (a cheap way to tell whether a call logged).
+    pub(crate) count: AtomicUsize,
     pub(crate) echo: bool,
 }
 
@@ -70,4 +73,5 @@ extern "C" fn fmi_host_log(
     if let Ok(mut messages) = sink.messages.lock() {
         messages.push(entry);
     }
+    sink.count.fetch_add(1, Ordering::Relaxed);
 }

@@ -338,11 +338,21 @@ fn debug_logging_honours_the_declared_categories() {
     assert!(c.messages().is_empty());
     let err = c.set_debug_logging(true, &["logNoSuchThing"]).unwrap_err();
     assert_eq!(err.status, Status::Error);
+    // The importer does not pass off an older message as this error's.
+    assert_eq!(err.message, "(the FMU logged no message for this call)");
     let m = c.messages();
     assert!(
         m.is_empty(),
         "errors are off too after set_debug_logging(false, all): {m:?}"
     );
+    // An error the FMU does not log (all categories off) is not reported with the
+    // message of an earlier one.
+    let mut c = fresh("stale");
+    assert!(c.do_step(0.0, 1e-3).is_err());
+    assert!(last_message(&c).contains("fmi2DoStep"));
+    c.set_debug_logging(false, &[]).unwrap();
+    let err = c.setup_experiment(0.0, None).unwrap_err();
+    assert!(!err.message.contains("fmi2DoStep"), "{}", err.message);
     let mut c = fresh("log2");
     assert!(c.set_debug_logging(true, &["logNoSuchThing"]).is_err());
     assert!(last_message(&c).contains("unknown log category `logNoSuchThing`"));
