@@ -19,7 +19,7 @@ use adrc::{
 use fmu::{Model, ModelError, Unavailable, Values};
 use modeldesc::{Capabilities, DefaultExperiment, ModelDescription, Start, Variable};
 
-use crate::units;
+use crate::{physical, units};
 
 /// The most rest-to-rest segments the schedule parameters hold.
 pub const MAX_SEGMENTS: usize = 8;
@@ -82,35 +82,6 @@ pub mod vr {
     pub const EXTERNAL_REFERENCE: u32 = 0;
 }
 
-/// The physical parameters' names, in value-reference order from [`vr::M1`].
-const PHYSICAL: [(&str, &str, &str); 9] = [
-    ("m1", "kg", "Mass of link 1"),
-    ("l1", "m", "Length of link 1"),
-    (
-        "lc1",
-        "m",
-        "Distance from joint 1 to the centre of mass of link 1",
-    ),
-    (
-        "I1",
-        "kg.m2",
-        "Moment of inertia of link 1 about its centre of mass",
-    ),
-    ("m2", "kg", "Mass of link 2"),
-    ("l2", "m", "Length of link 2"),
-    (
-        "lc2",
-        "m",
-        "Distance from joint 2 to the centre of mass of link 2",
-    ),
-    (
-        "I2",
-        "kg.m2",
-        "Moment of inertia of link 2 about its centre of mass",
-    ),
-    ("g", "m/s2", "Gravitational acceleration"),
-];
-
 const SEGMENT_NAMES: [[&str; 3]; MAX_SEGMENTS] = {
     macro_rules! seg {
         ($($i:literal),*) => {
@@ -167,7 +138,6 @@ pub fn description() -> ModelDescription {
     let config = ControllerConfig::default();
     let schedule = Schedule::paper(&config.model.betas());
     let p = config.model;
-    let physical = [p.m1, p.l1, p.lc1, p.i1, p.m2, p.l2, p.lc2, p.i2, p.g];
     let measured = ["theta1", "theta2"];
     let all_inputs = ["theta1", "theta2", "flat_reference_in", "flat_reference_ddot_in"];
     let real = |name, vr, v: f64| Variable::parameter(name, vr, Start::Real(v));
@@ -201,13 +171,7 @@ pub fn description() -> ModelDescription {
             .unit("rad/s4")
             .describe("ESO estimate z1 of the total disturbance (23), as used for tau1"),
     ];
-    for (i, ((name, unit, text), value)) in PHYSICAL.iter().zip(physical).enumerate() {
-        variables.push(
-            real(name, vr::M1 + i as u32, value)
-                .unit(unit)
-                .describe(format!("{text} (controller's model)")),
-        );
-    }
+    variables.extend(physical::variables(vr::M1, &p, " (controller's model)"));
     variables.extend([
         real("sample_time", vr::SAMPLE_TIME, config.sample_time)
             .unit("s")
@@ -365,7 +329,7 @@ pub fn config_from(values: &Values) -> Result<(ControllerConfig, Schedule, bool)
     let mut config = ControllerConfig::default();
     let base = vr::M1 as usize;
     let m = &mut config.model;
-    [m.m1, m.l1, m.lc1, m.i1, m.m2, m.l2, m.lc2, m.i2, m.g] = std::array::from_fn(|i| r[base + i]);
+    *m = physical::from_values(&r[base..base + 9]);
     config.sample_time = r[vr::SAMPLE_TIME as usize];
     config.luenberger.zeta_o = r[vr::ZETA_O as usize];
     config.luenberger.omega_o = r[vr::OMEGA_O as usize];
@@ -440,7 +404,7 @@ pub fn parameters(
     let r = &mut values.real;
     let p = config.model;
     let base = vr::M1 as usize;
-    r[base..base + 9].copy_from_slice(&[p.m1, p.l1, p.lc1, p.i1, p.m2, p.l2, p.lc2, p.i2, p.g]);
+    r[base..base + 9].copy_from_slice(&physical::values(&p));
     r[vr::SAMPLE_TIME as usize] = config.sample_time;
     r[vr::ZETA_O as usize] = config.luenberger.zeta_o;
     r[vr::OMEGA_O as usize] = config.luenberger.omega_o;

@@ -4,8 +4,10 @@
 //! implements [`fmu::Model`] over the core crates; the `fmu` crate does the rest.
 //!
 //! - [`controller`]: `PendubotADRC`, the controller of the `adrc` crate;
-//! - [`plant`]: `PendubotPlant`, the bundled Pendubot of the `plant` crate.
+//! - [`plant`]: `PendubotPlant`, the bundled Pendubot of the `plant` crate;
+//! - [`physical`]: the physical parameters both declare.
 
 pub mod controller;
+pub mod physical;
 pub mod plant;
 pub mod units;

@@ -7,7 +7,7 @@ use fmu::{Model, ModelError, Unavailable, Values};
 use modeldesc::{Capabilities, DefaultExperiment, ModelDescription, Start, Variable};
 use plant::{Friction, Plant, PlantConfig};
 
-use crate::units;
+use crate::{physical, units};
 
 /// Relative tolerance on the communication point.
 pub const TIME_TOLERANCE: f64 = 1e-9;
@@ -44,34 +44,6 @@ pub mod vr {
     pub const SUBSTEPS: u32 = 0;
 }
 
-const PHYSICAL: [(&str, &str, &str); 9] = [
-    ("m1", "kg", "Mass of link 1"),
-    ("l1", "m", "Length of link 1"),
-    (
-        "lc1",
-        "m",
-        "Distance from joint 1 to the centre of mass of link 1",
-    ),
-    (
-        "I1",
-        "kg.m2",
-        "Moment of inertia of link 1 about its centre of mass",
-    ),
-    ("m2", "kg", "Mass of link 2"),
-    ("l2", "m", "Length of link 2"),
-    (
-        "lc2",
-        "m",
-        "Distance from joint 2 to the centre of mass of link 2",
-    ),
-    (
-        "I2",
-        "kg.m2",
-        "Moment of inertia of link 2 about its centre of mass",
-    ),
-    ("g", "m/s2", "Gravitational acceleration"),
-];
-
 const INITIAL: [(&str, &str, &str); 4] = [
     ("theta1_initial", "rad", "Initial theta1 (upright: pi/2)"),
     ("theta2_initial", "rad", "Initial theta2 (upright: 0)"),
@@ -102,7 +74,6 @@ message; the state does not advance. Parameters take effect at <code>fmi2ExitIni
 pub fn description() -> ModelDescription {
     let config = PlantConfig::default();
     let p = config.params;
-    let physical = [p.m1, p.l1, p.lc1, p.i1, p.m2, p.l2, p.lc2, p.i2, p.g];
     let f = config.friction;
     let real = |name, vr, v: f64| Variable::parameter(name, vr, Start::Real(v));
     let mut variables = vec![
@@ -128,9 +99,7 @@ pub fn description() -> ModelDescription {
             .unit("J")
             .describe("Total energy: kinetic plus potential"),
     ];
-    for (i, ((name, unit, text), value)) in PHYSICAL.iter().zip(physical).enumerate() {
-        variables.push(real(name, vr::M1 + i as u32, value).unit(unit).describe(*text));
-    }
+    variables.extend(physical::variables(vr::M1, &p, ""));
     variables.extend([
         real("viscous1", vr::VISCOUS1, f.viscous[0])
             .unit("N.m.s/rad")
@@ -204,7 +173,7 @@ pub fn config_from(values: &Values) -> Result<PlantConfig, ModelError> {
     let mut c = PlantConfig::default();
     let base = vr::M1 as usize;
     let p = &mut c.params;
-    [p.m1, p.l1, p.lc1, p.i1, p.m2, p.l2, p.lc2, p.i2, p.g] = std::array::from_fn(|i| r[base + i]);
+    *p = physical::from_values(&r[base..base + 9]);
     let v = vr::VISCOUS1 as usize;
     let co = vr::COULOMB1 as usize;
     c.friction = Friction {
