@@ -63,6 +63,9 @@ pub struct Instance {
     // Boxed: their addresses are given to the FMU, which may keep them.
     _callbacks: Box<fmi2::fmi2CallbackFunctions>,
     sink: Box<Sink>,
+    /// The sink's message count at the last [`Instance::check`]: an error is
+    /// reported with the FMU's last message only if it logged one since.
+    checked: std::cell::Cell<usize>,
 }
 
 // An instance is used from one thread at a time (FMI 2.0); it may move between
@@ -101,6 +104,28 @@ impl Instance {
         logging_on: bool,
         echo: bool,
     ) -> Result<Self, CallError> {
+        Self::new_of_type(
+            fmu,
+            fmi2::fmi2Type_fmi2CoSimulation,
+            name,
+            guid,
+            resource_location,
+            logging_on,
+            echo,
+        )
+    }
+
+    /// As [`Instance::new`], with the `fmuType` argument chosen too (to check that
+    /// an FMU refuses a type it does not implement).
+    pub fn new_of_type(
+        fmu: Arc<Fmu>,
+        fmu_type: fmi2::fmi2Type,
+        name: Option<&str>,
+        guid: Option<&str>,
+        resource_location: Option<&str>,
+        logging_on: bool,
+        echo: bool,
+    ) -> Result<Self, CallError> {
         let cstring = |s: Option<&str>| s.map(|s| CString::new(s).expect("no NUL"));
         let (name_c, guid_c, res_c) = (cstring(name), cstring(guid), cstring(resource_location));
         let ptr = |s: &Option<CString>| s.as_ref().map_or(std::ptr::null(), |s| s.as_ptr());
@@ -120,7 +145,7 @@ impl Instance {
         let c = unsafe {
             fmu.binding.fmi2Instantiate(
                 ptr(&name_c),
-                fmi2::fmi2Type_fmi2CoSimulation,
+                fmu_type,
                 ptr(&guid_c),
                 ptr(&res_c),
                 &*callbacks,
@@ -145,6 +170,7 @@ impl Instance {
             fmu,
             c,
             _callbacks: callbacks,
+            checked: std::cell::Cell::new(sink.count.load(std::sync::atomic::Ordering::Relaxed)),
             sink,
         })
     }
@@ -171,21 +197,28 @@ impl Instance {
         }
     }
 
-    /// `Ok` for fmi2OK and fmi2Warning, otherwise the status with the last message.
+    /// `Ok` for fmi2OK and fmi2Warning, otherwise the status with the message the
+    /// FMU logged for this call (its last one since the previous check), or a note
+    /// that it logged none rather than an older, unrelated message.
     #[inline]
     pub fn check(&self, function: &'static str, status: fmi2::fmi2Status) -> Result<(), CallError> {
+        let count = self.sink.count.load(std::sync::atomic::Ordering::Relaxed);
+        let logged = count != self.checked.replace(count);
         match Status::from(status) {
             Status::Ok | Status::Warning => Ok(()),
             status => Err(CallError {
                 function,
                 status,
-                message: self
-                    .sink
-                    .messages
-                    .lock()
-                    .ok()
-                    .and_then(|m| m.last().map(|m| m.message.clone()))
-                    .unwrap_or_default(),
+                message: logged
+                    .then(|| {
+                        self.sink
+                            .messages
+                            .lock()
+                            .ok()
+                            .and_then(|m| m.last().map(|m| m.message.clone()))
+                    })
+                    .flatten()
+                    .unwrap_or_else(|| "(the FMU logged no message for this call)".into()),
             }),
         }
     }

@@ -8,6 +8,7 @@ use crate::fmi2::Fmi2Binding;
 
 /// An FMU could not be loaded.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum LoadError {
     /// A file could not be read.
     #[error("{path}: {source}")]
@@ -105,6 +106,14 @@ impl Fmu {
             let root = dir.path().to_owned();
             return Self::load_unpacked(&root, Some(dir)).map(std::sync::Arc::new);
         }
+        if path.extension().is_none_or(|e| e != "so") {
+            return Err(LoadError::Archive {
+                path: path.to_owned(),
+                message: "not an FMU: expected a .fmu archive, an unpacked FMU directory or its \
+                          binaries/linux64/<model>.so"
+                    .into(),
+            });
+        }
         let root = path
             .parent()
             .and_then(Path::parent)
@@ -128,6 +137,12 @@ impl Fmu {
 
     fn load_unpacked(root: &Path, unpacked: Option<tempfile::TempDir>) -> Result<Self, LoadError> {
         let description = Self::read_description(root)?;
+        if description.model_identifier.is_empty() {
+            return Err(LoadError::Archive {
+                path: root.join("modelDescription.xml"),
+                message: "no <CoSimulation> element: not a Co-Simulation FMU".into(),
+            });
+        }
         let library = root
             .join("binaries")
             .join(PLATFORM)
@@ -223,5 +238,44 @@ impl Fmu {
     /// The value reference of the Boolean variable `name`.
     pub fn boolean_vr(&self, name: &str) -> Option<u32> {
         self.vr(name, "Boolean")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn what_is_not_an_fmu_is_a_clear_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let text = dir.path().join("notes.txt");
+        std::fs::write(&text, "hello").unwrap();
+        let err = Fmu::load(&text).unwrap_err().to_string();
+        assert!(err.contains("not an FMU"), "{err}");
+        let fake = dir.path().join("fake.fmu");
+        std::fs::write(&fake, "not a zip").unwrap();
+        assert!(matches!(Fmu::load(&fake).unwrap_err(), LoadError::Archive { .. }));
+        let err = Fmu::load(dir.path()).unwrap_err().to_string();
+        assert!(err.contains("modelDescription.xml"), "{err}");
+        // Another FMI version, or a Model Exchange only FMU, is named as such.
+        let md = dir.path().join("modelDescription.xml");
+        std::fs::write(
+            &md,
+            r#"<fmiModelDescription fmiVersion="3.0" modelName="m" instantiationToken="{x}"/>"#,
+        )
+        .unwrap();
+        let err = Fmu::load(dir.path()).unwrap_err().to_string();
+        assert!(err.contains("fmiVersion is 3.0; only FMI 2.0"), "{err}");
+        std::fs::write(
+            &md,
+            r#"<fmiModelDescription fmiVersion="2.0" modelName="m" guid="{x}"><ModelExchange modelIdentifier="m"/></fmiModelDescription>"#,
+        )
+        .unwrap();
+        let err = Fmu::load(dir.path()).unwrap_err().to_string();
+        assert!(err.contains("not a Co-Simulation FMU"), "{err}");
+        assert!(matches!(
+            Fmu::load(dir.path().join("missing.fmu")).unwrap_err(),
+            LoadError::Io { .. }
+        ));
     }
 }

@@ -128,7 +128,18 @@ fn a_wrong_guid_a_bad_name_or_a_missing_logger_give_null() {
         );
         assert!(c.is_null());
     }
-    // Model Exchange is refused.
+    // Model Exchange is refused: the FMU is Co-Simulation only.
+    let err = Instance::new_of_type(
+        fmu.clone(),
+        fmi2::fmi2Type_fmi2ModelExchange,
+        Some("x"),
+        Some(&guid),
+        None,
+        false,
+        false,
+    )
+    .unwrap_err();
+    assert!(err.message.contains("Co-Simulation only"), "{}", err.message);
     // Resource locations: NULL, empty, file:/ and file:/// are all fine.
     for location in [
         None,
@@ -154,6 +165,30 @@ fn a_step_that_is_not_a_multiple_of_the_sample_period_is_refused() {
             last_message(&c)
         );
     }
+}
+
+#[test]
+fn a_step_past_the_stop_time_is_refused() {
+    let mut c = fresh("stop");
+    c.setup_experiment(0.0, Some(0.003)).unwrap();
+    c.enter_initialization_mode().unwrap();
+    c.exit_initialization_mode().unwrap();
+    c.do_step(0.0, 2e-3).unwrap();
+    // Ending at the stop time, up to rounding, is fine.
+    c.do_step(2e-3, 1e-3 * (1.0 + 1e-12)).unwrap();
+    let err = c.do_step(3e-3, 1e-3).unwrap_err();
+    assert_eq!(err.status, Status::Error);
+    assert!(
+        last_message(&c).contains("past the stopTime 0.003"),
+        "{}",
+        last_message(&c)
+    );
+    // fmi2Reset forgets it; without a stop time any step is fine.
+    c.reset().unwrap();
+    c.setup_experiment(0.0, None).unwrap();
+    c.enter_initialization_mode().unwrap();
+    c.exit_initialization_mode().unwrap();
+    c.do_step(0.0, 10.0).unwrap();
 }
 
 #[test]
@@ -303,11 +338,21 @@ fn debug_logging_honours_the_declared_categories() {
     assert!(c.messages().is_empty());
     let err = c.set_debug_logging(true, &["logNoSuchThing"]).unwrap_err();
     assert_eq!(err.status, Status::Error);
+    // The importer does not pass off an older message as this error's.
+    assert_eq!(err.message, "(the FMU logged no message for this call)");
     let m = c.messages();
     assert!(
         m.is_empty(),
         "errors are off too after set_debug_logging(false, all): {m:?}"
     );
+    // An error the FMU does not log (all categories off) is not reported with the
+    // message of an earlier one.
+    let mut c = fresh("stale");
+    assert!(c.do_step(0.0, 1e-3).is_err());
+    assert!(last_message(&c).contains("fmi2DoStep"));
+    c.set_debug_logging(false, &[]).unwrap();
+    let err = c.setup_experiment(0.0, None).unwrap_err();
+    assert!(!err.message.contains("fmi2DoStep"), "{}", err.message);
     let mut c = fresh("log2");
     assert!(c.set_debug_logging(true, &["logNoSuchThing"]).is_err());
     assert!(last_message(&c).contains("unknown log category `logNoSuchThing`"));

@@ -13,13 +13,13 @@
 use std::f64::consts::FRAC_PI_2;
 
 use adrc::{
-    sample_instant, Controller, ControllerConfig, ControllerError, ControllerState, Measurement, Schedule,
-    Segment, StepError,
+    sample_instant, Controller, ControllerConfig, ControllerError, ControllerState, Discretisation,
+    Measurement, Schedule, Segment, StepError,
 };
 use fmu::{Model, ModelError, Unavailable, Values};
 use modeldesc::{Capabilities, DefaultExperiment, ModelDescription, Start, Variable};
 
-use crate::units;
+use crate::{physical, units};
 
 /// The most rest-to-rest segments the schedule parameters hold.
 pub const MAX_SEGMENTS: usize = 8;
@@ -76,38 +76,11 @@ pub mod vr {
     pub const ESO_EXTENDED_STATES: u32 = 0;
     /// Integer: number of segments in use.
     pub const SCHEDULE_SEGMENTS: u32 = 1;
+    /// Integer: the observers' discretisation (see [`super::DISCRETISATIONS`]).
+    pub const DISCRETISATION: u32 = 2;
     /// Boolean: take f*, f̈* from the inputs.
     pub const EXTERNAL_REFERENCE: u32 = 0;
 }
-
-/// The physical parameters' names, in value-reference order from [`vr::M1`].
-const PHYSICAL: [(&str, &str, &str); 9] = [
-    ("m1", "kg", "Mass of link 1"),
-    ("l1", "m", "Length of link 1"),
-    (
-        "lc1",
-        "m",
-        "Distance from joint 1 to the centre of mass of link 1",
-    ),
-    (
-        "I1",
-        "kg.m2",
-        "Moment of inertia of link 1 about its centre of mass",
-    ),
-    ("m2", "kg", "Mass of link 2"),
-    ("l2", "m", "Length of link 2"),
-    (
-        "lc2",
-        "m",
-        "Distance from joint 2 to the centre of mass of link 2",
-    ),
-    (
-        "I2",
-        "kg.m2",
-        "Moment of inertia of link 2 about its centre of mass",
-    ),
-    ("g", "m/s2", "Gravitational acceleration"),
-];
 
 const SEGMENT_NAMES: [[&str; 3]; MAX_SEGMENTS] = {
     macro_rules! seg {
@@ -117,6 +90,18 @@ const SEGMENT_NAMES: [[&str; 3]; MAX_SEGMENTS] = {
     }
     seg!(1, 2, 3, 4, 5, 6, 7, 8)
 };
+
+/// The values of the Integer parameter `discretisation`, by index.
+pub const DISCRETISATIONS: [(Discretisation, &str); 2] = [
+    (
+        Discretisation::ForwardEuler,
+        "forward Euler, ERRATA.md's reading (the default)",
+    ),
+    (
+        Discretisation::ZeroOrderHold,
+        "exact zero-order hold of the linear observers (not the paper's)",
+    ),
+];
 
 /// The documentation of the lockstep semantics (HTML), for
 /// documentation/index.html.
@@ -135,7 +120,9 @@ inputs held; any other h is <code>fmi2Error</code> with a logged reason. So FMPy
 (the default experiment's step size) works as it is.</li>
 </ol>
 <p>currentCommunicationPoint must equal the controller's t<sub>k</sub> within 1e-9 relative (at least
-1e-9 &middot; sample_time); otherwise <code>fmi2Error</code>. A non-finite input is refused: <code>fmi2GetReal</code> of an
+1e-9 &middot; sample_time); otherwise <code>fmi2Error</code>. With a stopTime given to
+<code>fmi2SetupExperiment</code>, a step that would end past it (by more than 1e-9 relative) is
+<code>fmi2Error</code>, as FMI 2.0 requires. A non-finite input is refused: <code>fmi2GetReal</code> of an
 output depending on it and <code>fmi2DoStep</code> return <code>fmi2Error</code> with a message, and the state does not
 advance. Parameters take effect at <code>fmi2ExitInitializationMode</code>, where the controller is built; an
 invalid value is <code>fmi2Error</code> with a message naming the variable.</p>
@@ -143,9 +130,6 @@ invalid value is <code>fmi2Error</code> with a message naming the variable.</p>
 the <code>schedule_segments</code> rest-to-rest moves <code>segmentI_start</code>..<code>segmentI_end</code> to
 <code>segmentI_target</code> (times from startTime); the default is the paper's schedule for the default
 physical parameters.</p>
-<p>After any <code>fmi2Error</code> the instance is in state Error: only the fmi2Get functions,
-<code>fmi2SetFMUstate</code>, the FMU-state functions, <code>fmi2Reset</code> and <code>fmi2FreeInstance</code> are allowed; any
-other call logs "illegal call sequence".</p>
 "#;
 
 /// The variable table of `PendubotADRC`: the ONE place its interface is declared.
@@ -154,7 +138,6 @@ pub fn description() -> ModelDescription {
     let config = ControllerConfig::default();
     let schedule = Schedule::paper(&config.model.betas());
     let p = config.model;
-    let physical = [p.m1, p.l1, p.lc1, p.i1, p.m2, p.l2, p.lc2, p.i2, p.g];
     let measured = ["theta1", "theta2"];
     let all_inputs = ["theta1", "theta2", "flat_reference_in", "flat_reference_ddot_in"];
     let real = |name, vr, v: f64| Variable::parameter(name, vr, Start::Real(v));
@@ -188,13 +171,7 @@ pub fn description() -> ModelDescription {
             .unit("rad/s4")
             .describe("ESO estimate z1 of the total disturbance (23), as used for tau1"),
     ];
-    for (i, ((name, unit, text), value)) in PHYSICAL.iter().zip(physical).enumerate() {
-        variables.push(
-            real(name, vr::M1 + i as u32, value)
-                .unit(unit)
-                .describe(format!("{text} (controller's model)")),
-        );
-    }
+    variables.extend(physical::variables(vr::M1, &p, " (controller's model)"));
     variables.extend([
         real("sample_time", vr::SAMPLE_TIME, config.sample_time)
             .unit("s")
@@ -263,6 +240,25 @@ pub fn description() -> ModelDescription {
         )
         .describe(format!("Number of schedule segments in use (0..={MAX_SEGMENTS})")),
         Variable::parameter(
+            "discretisation",
+            vr::DISCRETISATION,
+            Start::Integer(
+                DISCRETISATIONS
+                    .iter()
+                    .position(|(d, _)| *d == config.discretisation)
+                    .expect("listed") as i32,
+            ),
+        )
+        .describe(format!(
+            "Discretisation of the observers: {}",
+            DISCRETISATIONS
+                .iter()
+                .enumerate()
+                .map(|(i, (_, text))| format!("{i} = {text}"))
+                .collect::<Vec<_>>()
+                .join("; ")
+        )),
+        Variable::parameter(
             "external_reference",
             vr::EXTERNAL_REFERENCE,
             Start::Boolean(false),
@@ -299,7 +295,7 @@ pub fn description() -> ModelDescription {
             can_handle_variable_communication_step_size: true,
         },
         variables,
-        documentation: SEMANTICS.to_owned(),
+        documentation: format!("{SEMANTICS}{}", fmu::state::error_state_documentation()),
     }
 }
 
@@ -333,7 +329,7 @@ pub fn config_from(values: &Values) -> Result<(ControllerConfig, Schedule, bool)
     let mut config = ControllerConfig::default();
     let base = vr::M1 as usize;
     let m = &mut config.model;
-    [m.m1, m.l1, m.lc1, m.i1, m.m2, m.l2, m.lc2, m.i2, m.g] = std::array::from_fn(|i| r[base + i]);
+    *m = physical::from_values(&r[base..base + 9]);
     config.sample_time = r[vr::SAMPLE_TIME as usize];
     config.luenberger.zeta_o = r[vr::ZETA_O as usize];
     config.luenberger.omega_o = r[vr::OMEGA_O as usize];
@@ -356,6 +352,17 @@ pub fn config_from(values: &Values) -> Result<(ControllerConfig, Schedule, bool)
         )));
     }
     config.eso.extended_states = extended as usize;
+    let d = values.integer[vr::DISCRETISATION as usize];
+    config.discretisation = usize::try_from(d)
+        .ok()
+        .and_then(|i| DISCRETISATIONS.get(i))
+        .map(|(d, _)| *d)
+        .ok_or_else(|| {
+            ModelError(format!(
+                "parameter `discretisation` must be between 0 and {}, got {d}",
+                DISCRETISATIONS.len() - 1
+            ))
+        })?;
     let count = values.integer[vr::SCHEDULE_SEGMENTS as usize];
     if !(0..=MAX_SEGMENTS as i32).contains(&count) {
         return Err(ModelError(format!(
@@ -397,7 +404,7 @@ pub fn parameters(
     let r = &mut values.real;
     let p = config.model;
     let base = vr::M1 as usize;
-    r[base..base + 9].copy_from_slice(&[p.m1, p.l1, p.lc1, p.i1, p.m2, p.l2, p.lc2, p.i2, p.g]);
+    r[base..base + 9].copy_from_slice(&physical::values(&p));
     r[vr::SAMPLE_TIME as usize] = config.sample_time;
     r[vr::ZETA_O as usize] = config.luenberger.zeta_o;
     r[vr::OMEGA_O as usize] = config.luenberger.omega_o;
@@ -414,6 +421,10 @@ pub fn parameters(
     }
     values.integer[vr::ESO_EXTENDED_STATES as usize] = config.eso.extended_states as i32;
     values.integer[vr::SCHEDULE_SEGMENTS as usize] = schedule.segments.len() as i32;
+    values.integer[vr::DISCRETISATION as usize] = DISCRETISATIONS
+        .iter()
+        .position(|(d, _)| *d == config.discretisation)
+        .expect("every discretisation is listed") as i32;
     values.boolean[vr::EXTERNAL_REFERENCE as usize] = false;
     Ok(md
         .variables
@@ -648,6 +659,7 @@ mod tests {
         config.eso.alpha1 = 5.0;
         config.torque_limit = Some(0.7);
         config.model.m2 = 0.2;
+        config.discretisation = Discretisation::ZeroOrderHold;
         let schedule = Schedule::constant(0.1);
         let md = description();
         let mut values = Values::start(&md);
