@@ -75,55 +75,9 @@ def started(path: Path, name: str = "instance", log: Logged | None = None, unzip
     return s, vrs
 
 
-# --- The Pendubot of the paper, as the plant crate integrates it ------------------
+# --- The Pendubot of the paper: the Python plant of pendubot_plant.py ---------------
 
-L1, L2 = 0.33, 0.55
-M1, M2 = 1.64, 0.141
-LC1, LC2 = L1 / 2.0, L2 / 2.0
-I1, I2 = 0.0481, 0.0036
-G = 9.81
-B1 = M1 * LC1 * LC1 + M2 * L1 * L1 + I1
-B2 = M2 * LC2 * LC2 + I2
-B3 = M2 * L1 * LC2
-B4 = M1 * LC1 + M2 * L1
-B5 = M2 * LC2
-SUBSTEPS = 4
-PULSES = [(22.0, 0.2, 0.05), (30.0, 0.2, -0.05)]
-
-
-def derivative(x, tau1, tau2):
-    """Model (1) with the Coriolis matrix of ERRATA.md, no friction."""
-    t1, t2, w1, w2 = x
-    s2, c2 = math.sin(t2), math.cos(t2)
-    c1 = math.cos(t1)
-    c12 = math.cos(t1 + t2)
-    m11 = B1 + B2 + 2.0 * B3 * c2
-    m12 = B2 + B3 * c2
-    m22 = B2
-    h = B3 * s2
-    cq1 = -h * w2 * w1 - h * (w1 + w2) * w2
-    cq2 = h * w1 * w1
-    g1 = B4 * G * c1 + B5 * G * c12
-    g2 = B5 * G * c12
-    r1 = tau1 - cq1 - g1
-    r2 = tau2 - cq2 - g2
-    det = m11 * m22 - m12 * m12
-    return [w1, w2, (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det]
-
-
-def rk4(x, tau1, tau2, h, substeps=SUBSTEPS):
-    dt = h / substeps
-    for _ in range(substeps):
-        k1 = derivative(x, tau1, tau2)
-        k2 = derivative([x[i] + 0.5 * dt * k1[i] for i in range(4)], tau1, tau2)
-        k3 = derivative([x[i] + 0.5 * dt * k2[i] for i in range(4)], tau1, tau2)
-        k4 = derivative([x[i] + dt * k3[i] for i in range(4)], tau1, tau2)
-        x = [x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(4)]
-    return x
-
-
-def disturbance(t):
-    return sum(torque for start, length, torque in PULSES if start <= t < start + length)
+from pendubot_plant import disturbance, rk4  # noqa: E402  (model (1), RK4, the pulses)
 
 
 def closed_loop(path: Path, steps: int = 50_000):
