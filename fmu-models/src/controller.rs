@@ -24,8 +24,9 @@ use crate::{physical, units};
 /// The most rest-to-rest segments the schedule parameters hold.
 pub const MAX_SEGMENTS: usize = 8;
 
-/// Relative tolerance on the step size and the communication point.
-pub const TIME_TOLERANCE: f64 = 1e-9;
+/// Relative tolerance on the step size and the communication point (the one of the
+/// `fmu` plumbing).
+pub use fmu::TIME_TOLERANCE;
 
 /// Value references. Reals, Integers and Booleans are numbered separately, each
 /// densely from 0; [`description`] is the one table that gives them names.

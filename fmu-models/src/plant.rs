@@ -9,8 +9,9 @@ use plant::{Friction, Plant, PlantConfig};
 
 use crate::{physical, units};
 
-/// Relative tolerance on the communication point.
-pub const TIME_TOLERANCE: f64 = 1e-9;
+/// Relative tolerance on the step size and the communication point (the one of the
+/// `fmu` plumbing).
+pub use fmu::TIME_TOLERANCE;
 
 /// Value references (Reals, Integers separately, each densely from 0).
 pub mod vr {

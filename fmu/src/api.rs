@@ -467,9 +467,10 @@ unsafe fn no_strings(vr: *const fmi2ValueReference, n: usize) -> Outcome {
     ))
 }
 
-/// Relative tolerance of the stopTime check: a step may end past stopTime by this
-/// much (rounding of t + h, as `math.isclose` in FMPy's master allows).
-pub const STOP_TIME_TOLERANCE: f64 = 1e-9;
+/// Relative tolerance on communication times, for every model: a step may end past
+/// stopTime by this much (rounding of t + h, as `math.isclose` in FMPy's master
+/// allows), and the models use it for the step size and the communication point.
+pub const TIME_TOLERANCE: f64 = 1e-9;
 
 /// fmi2DoStep: the model's step from `t` over `h`; a step past the stopTime of
 /// fmi2SetupExperiment (when defined) is fmi2Error, as FMI 2.0 requires.
@@ -487,7 +488,7 @@ pub unsafe fn do_step<M: Model>(
         guarded::<M>(c, Function::DoStep, |inst| {
             if let Some(stop) = inst.stop_time {
                 let end = t + h;
-                if end - stop > STOP_TIME_TOLERANCE * stop.abs().max(end.abs()) {
+                if end - stop > TIME_TOLERANCE * stop.abs().max(end.abs()) {
                     return refuse(format!(
                         "the step from {t} over {h} s ends at {end} s, past the stopTime {stop} s \
                          of fmi2SetupExperiment"

@@ -26,6 +26,7 @@ pub mod snapshot;
 pub mod state;
 pub mod values;
 
+pub use api::TIME_TOLERANCE;
 pub use fmi_sys::fmi2;
 pub use instance::Instance;
 pub use logging::LOG_CATEGORIES;
