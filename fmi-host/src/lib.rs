@@ -28,5 +28,5 @@ mod log;
 pub use fmi_sys::fmi2;
 pub use instance::{CallError, Instance, State, Status};
 pub use link::ControllerFmu;
-pub use load::{Fmu, LoadError};
+pub use load::{unpacked_from_library, Fmu, LoadError};
 pub use log::LogMessage;

@@ -241,6 +241,23 @@ impl Fmu {
     }
 }
 
+/// Lays out an unpacked FMU in a new temporary directory: `modelDescription.xml`
+/// with `model_description` and `binaries/linux64/<model_identifier>.so` copied from
+/// `library` — what a freshly built cdylib needs to be loaded with [`Fmu::load`]
+/// before it is zipped (the crates' own tests and benchmarks use it).
+pub fn unpacked_from_library(
+    model_description: &str,
+    model_identifier: &str,
+    library: &Path,
+) -> std::io::Result<tempfile::TempDir> {
+    let dir = tempfile::tempdir()?;
+    std::fs::write(dir.path().join("modelDescription.xml"), model_description)?;
+    let bin = dir.path().join("binaries/linux64");
+    std::fs::create_dir_all(&bin)?;
+    std::fs::copy(library, bin.join(format!("{model_identifier}.so")))?;
+    Ok(dir)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -14,17 +14,8 @@ fn unpacked_fmu() -> tempfile::TempDir {
     let exe = std::env::current_exe().unwrap();
     let deps = exe.parent().unwrap();
     let so = deps.join("libPendubotADRC.so");
-    let dir = tempfile::tempdir().unwrap();
     let md = fmu_models::controller::description();
-    std::fs::write(
-        dir.path().join("modelDescription.xml"),
-        modeldesc::xml::write(&md),
-    )
-    .unwrap();
-    let bin = dir.path().join("binaries/linux64");
-    std::fs::create_dir_all(&bin).unwrap();
-    std::fs::copy(so, bin.join("PendubotADRC.so")).unwrap();
-    dir
+    fmi_host::unpacked_from_library(&modeldesc::xml::write(&md), md.model_identifier, &so).unwrap()
 }
 
 fn cycle(c: &mut Criterion) {

@@ -10,17 +10,8 @@ fn fmu_dir() -> &'static std::path::Path {
     DIR.get_or_init(|| {
         let deps = std::env::current_exe().unwrap().parent().unwrap().to_owned();
         let so = deps.join("libPendubotPlant.so");
-        let dir = tempfile::tempdir().unwrap();
         let md = fmu_models::plant::description();
-        std::fs::write(
-            dir.path().join("modelDescription.xml"),
-            modeldesc::xml::write(&md),
-        )
-        .unwrap();
-        let bin = dir.path().join("binaries/linux64");
-        std::fs::create_dir_all(&bin).unwrap();
-        std::fs::copy(so, bin.join("PendubotPlant.so")).unwrap();
-        dir
+        fmi_host::unpacked_from_library(&modeldesc::xml::write(&md), md.model_identifier, &so).unwrap()
     })
     .path()
 }

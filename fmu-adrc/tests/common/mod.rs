@@ -19,16 +19,9 @@ pub fn fmu_dir() -> &'static PathBuf {
         .into_iter()
         .find(|p| p.exists())
         .expect("libPendubotADRC.so next to the test binary");
-        let dir = tempfile::tempdir().unwrap();
         let md = fmu_models::controller::description();
-        std::fs::write(
-            dir.path().join("modelDescription.xml"),
-            modeldesc::xml::write(&md),
-        )
-        .unwrap();
-        let bin = dir.path().join("binaries/linux64");
-        std::fs::create_dir_all(&bin).unwrap();
-        std::fs::copy(so, bin.join("PendubotADRC.so")).unwrap();
+        let dir =
+            fmi_host::unpacked_from_library(&modeldesc::xml::write(&md), md.model_identifier, &so).unwrap();
         let path = dir.path().to_owned();
         (dir, path)
     })
