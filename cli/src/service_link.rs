@@ -38,7 +38,8 @@ pub struct ServiceArgs {
     /// iceoryx2 prefix (the service's --iceoryx2-prefix).
     #[arg(long)]
     pub iceoryx2_prefix: Option<String>,
-    /// iceoryx2: spin instead of blocking while waiting for replies.
+    /// Spin instead of blocking while waiting for replies (both transports; one
+    /// core busy).
     #[arg(long)]
     pub busy_poll: bool,
 }
@@ -48,6 +49,7 @@ pub struct ServiceLink {
     client: ServiceClient,
     transport: &'static str,
     realtime: bool,
+    busy_poll: bool,
     sample_time: f64,
     start: Option<Instant>,
     deadline_misses: u64,
@@ -68,6 +70,7 @@ impl ServiceLink {
             config_file: args.zenoh_config.clone(),
             connect: args.connect.clone(),
             lowlatency: args.zenoh_lowlatency,
+            busy_poll: args.busy_poll,
             ..ZenohOptions::default()
         };
         let t =
@@ -105,6 +108,7 @@ impl ServiceLink {
             client,
             transport: name,
             realtime: args.realtime,
+            busy_poll: args.busy_poll,
             sample_time: config.controller.sample_time,
             start: None,
             deadline_misses: 0,
@@ -112,22 +116,13 @@ impl ServiceLink {
         })
     }
 
-    /// Waits until sample `k`'s slot begins.
+    /// Waits until sample `k`'s slot begins (spinning all the way with
+    /// `--busy-poll`).
     fn pace(&mut self, k: u64) -> Instant {
         let start = *self.start.get_or_insert_with(Instant::now);
         let slot = start + Duration::from_secs_f64(adrc::sample_instant(k, self.sample_time));
-        loop {
-            let now = Instant::now();
-            if now >= slot {
-                return slot;
-            }
-            let left = slot - now;
-            if left > Duration::from_micros(200) {
-                std::thread::sleep(left - Duration::from_micros(100));
-            } else {
-                std::hint::spin_loop();
-            }
-        }
+        service::pacing::wait_until(slot, self.busy_poll);
+        slot
     }
 }
 

@@ -7,8 +7,8 @@ use iceoryx2::prelude::*;
 
 use crate::client::{ClientError, Transport};
 use crate::iox::{
-    reply_event, service_name, Iceoryx2Options, IoxListener, IoxNotifier, ResetClientPort, StepClientPort,
-    MAX_RESET_LEN,
+    reply_event, service_name, wait_events, Iceoryx2Options, IoxListener, IoxNotifier, ResetClientPort,
+    StepClientPort, MAX_RESET_LEN,
 };
 use crate::wire::{names, ResetReply, StepReply, StepRequest};
 
@@ -129,11 +129,9 @@ impl Iceoryx2Transport {
                 });
             }
             if self.busy_poll {
-                std::hint::spin_loop();
+                crate::pacing::spin_once();
             } else {
-                listener
-                    .timed_wait(|_| {}, deadline - now)
-                    .map_err(|e| terr("wait")(&e))?;
+                wait_events(listener, deadline - now).map_err(|e| ClientError::Transport(e.to_string()))?;
             }
         }
     }
@@ -172,8 +170,7 @@ impl Transport for Iceoryx2Transport {
     fn step(&mut self, request: &StepRequest) -> Result<StepReply, ClientError> {
         let pending = self.step.send_copy(*request).map_err(|e| terr("step send")(&e))?;
         self.step_notifier.notify().map_err(|e| terr("notify")(&e))?;
-        let key = self.step_key.clone();
-        self.wait_for(&self.step_replies, &key, || {
+        self.wait_for(&self.step_replies, &self.step_key, || {
             Ok(pending
                 .receive()
                 .map_err(|e| terr("step receive")(&e))?

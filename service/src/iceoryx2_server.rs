@@ -11,8 +11,8 @@ use std::time::{Duration, Instant};
 use iceoryx2::prelude::*;
 
 use crate::iox::{
-    ierr, reply_event, service_name, Iceoryx2Options, IoxError, IoxListener, IoxNotifier, ResetServer,
-    StepServer,
+    ierr, reply_event, service_name, wait_events, Iceoryx2Options, IoxError, IoxListener, IoxNotifier,
+    ResetServer, StepServer,
 };
 use crate::session::Instance;
 use crate::wire::{names, StepReply, StepRequest};
@@ -161,18 +161,14 @@ fn serve_steps(
     let (_node, side) = report_ready(setup, &ready)?;
     while !stop.load(Ordering::Relaxed) {
         if !options.busy_poll {
-            side.requests
-                .timed_wait(|_| {}, TICK)
-                .map_err(|e| ierr("step wait")(&e))?;
+            wait_events(&side.requests, TICK)?;
             answer_steps(&side, &instance)?;
-        } else if answer_steps(&side, &instance)? {
-            // Spinning needs no events; drain them after answering (off the
-            // critical path) so that they do not pile up.
-            side.requests
-                .try_wait(|_| {})
-                .map_err(|e| ierr("step wait")(&e))?;
-        } else {
-            std::hint::spin_loop();
+        } else if !answer_steps(&side, &instance)? {
+            // Spinning needs no events, and the listener is never drained on
+            // purpose: iceoryx2 sends an event's wake-up only when the previous
+            // one has been taken, so with the listener left full every client
+            // notify is an atomic operation instead of a system call on each side.
+            crate::pacing::spin_once();
         }
     }
     Ok(())
@@ -194,9 +190,7 @@ fn serve_resets(
     let (node, side) = report_ready(setup, &ready)?;
     let mut last_cleanup = Instant::now();
     while !stop.load(Ordering::Relaxed) {
-        side.requests
-            .timed_wait(|_| {}, TICK)
-            .map_err(|e| ierr("reset wait")(&e))?;
+        wait_events(&side.requests, TICK)?;
         answer_resets(&side, &instance)?;
         let now = Instant::now();
         instance.lock().expect("instance lock").expire(now);

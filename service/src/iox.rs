@@ -13,8 +13,10 @@
 //! - event services `<name>/reply`: the server notifies one after answering, so
 //!   the client can block.
 
+use std::time::Duration;
+
 use iceoryx2::port::client::Client;
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
@@ -79,6 +81,17 @@ impl Iceoryx2Options {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
             .map_err(|e| IoxError(format!("cannot create node: {e:?}")))
+    }
+}
+
+/// Blocks on `listener` for up to `timeout`, taking every pending event. A signal
+/// that interrupts the wait (SIGCONT after a job-control stop, a handled SIGINT or
+/// SIGTERM) is a spurious wake-up, not an error: every caller re-checks what it
+/// waits for.
+pub fn wait_events(listener: &IoxListener, timeout: Duration) -> Result<(), IoxError> {
+    match listener.timed_wait(|_| {}, timeout) {
+        Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
+        Err(e) => Err(ierr("event wait")(&e)),
     }
 }
 

@@ -13,12 +13,14 @@
 //! - [`session`]: the lockstep session of one instance;
 //! - [`zenoh_server`], [`iceoryx2_server`]: the servers;
 //! - [`client`]: the client library over both transports;
-//! - [`stats`]: round-trip statistics.
+//! - [`stats`]: round-trip statistics;
+//! - [`pacing`]: waiting for the next slot of a loop paced at the sample rate.
 
 pub mod client;
 pub mod iceoryx2_client;
 pub mod iceoryx2_server;
 pub mod iox;
+pub mod pacing;
 pub mod reset;
 pub mod session;
 pub mod stats;

@@ -1,8 +1,10 @@
-//! The zenoh side of the client: queriers on `step` and `reset`, client mode.
+//! The zenoh side of the client: queriers on `step` and `reset`, client mode;
+//! blocking on the reply (or spinning on it with `busy_poll`).
 
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
-use zenoh::query::{ConsolidationMode, Querier, QueryTarget};
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::query::{ConsolidationMode, Querier, QueryTarget, Reply};
 use zenoh::{Session, Wait};
 
 use crate::client::{ClientError, Transport};
@@ -17,6 +19,7 @@ pub struct ZenohTransport {
     step_key: String,
     reset_key: String,
     timeout: Duration,
+    busy_poll: bool,
 }
 
 fn terr(e: impl std::fmt::Display) -> ClientError {
@@ -72,6 +75,7 @@ impl ZenohTransport {
             reset_key: names::reset(instance),
             _session: session,
             timeout,
+            busy_poll: options.busy_poll,
         })
     }
 
@@ -82,8 +86,8 @@ impl ZenohTransport {
             (&self.step, &self.step_key)
         };
         let replies = querier.get().payload(payload).wait().map_err(terr)?;
-        match replies.recv() {
-            Ok(reply) => match reply.result() {
+        match self.first_reply(&replies) {
+            Some(reply) => match reply.result() {
                 Ok(sample) => Ok(sample.payload().to_bytes().into_owned()),
                 Err(e) => Err(ClientError::BadReply {
                     what: key.clone(),
@@ -93,10 +97,31 @@ impl ZenohTransport {
                     ),
                 }),
             },
-            Err(_) => Err(ClientError::Timeout {
+            None => Err(ClientError::Timeout {
                 what: key.clone(),
                 timeout: self.timeout,
             }),
+        }
+    }
+}
+
+impl ZenohTransport {
+    /// The first reply, or `None` once the query has ended without one (zenoh
+    /// ends it after the querier's timeout). Spinning keeps this thread awake
+    /// for the reply instead of having it woken, which is slow on a VM.
+    fn first_reply(&self, replies: &FifoChannelHandler<Reply>) -> Option<Reply> {
+        if !self.busy_poll {
+            return replies.recv().ok();
+        }
+        // zenoh ends the query after the timeout; the deadline here only guards
+        // against a query that never ends.
+        let deadline = Instant::now() + 2 * self.timeout;
+        loop {
+            match replies.try_recv() {
+                Ok(Some(reply)) => return Some(reply),
+                Ok(None) if Instant::now() < deadline => crate::pacing::spin_once(),
+                Ok(None) | Err(_) => return None,
+            }
         }
     }
 }

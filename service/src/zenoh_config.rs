@@ -22,6 +22,9 @@ pub struct ZenohOptions {
     /// Offer zenoh's low-latency unicast transport (and turn QoS off, which it
     /// requires). Negotiated: a peer that does not offer it gets the normal transport.
     pub lowlatency: bool,
+    /// Clients only: spin on the reply instead of blocking (lowest latency, the
+    /// client's core busy). Servers ignore it: zenoh's own threads serve them.
+    pub busy_poll: bool,
 }
 
 /// A zenoh configuration error, naming what was wrong.

@@ -182,3 +182,53 @@ fn absent_server_is_a_clear_error() {
     };
     assert_iceoryx2_clean(&prefix);
 }
+
+/// The server stopped and continued mid-session (Ctrl-Z and `fg`, or a debugger):
+/// the signal interrupts its blocking waits, which must count as spurious
+/// wake-ups, not as errors; the session goes on where it was.
+fn server_stopped_and_continued(target: Target, extra: &[&str]) {
+    let server = Server::start(&target, &["rig"], extra);
+    let mut client = target.client("rig", TIMEOUT);
+    client.reset(&ResetParameters::default()).unwrap();
+    run_steps(&mut client, 300);
+    for _ in 0..3 {
+        common::signal(server.child.id(), "STOP");
+        std::thread::sleep(Duration::from_millis(120));
+        common::signal(server.child.id(), "CONT");
+        std::thread::sleep(Duration::from_millis(120));
+    }
+    // The same session: the next sample is 300, and the torques continue.
+    let c = ControllerConfig::default();
+    let mut reference = Controller::new(&c, Schedule::paper(&c.model.betas())).unwrap();
+    for k in 0..600u64 {
+        let (a, b) = (1.57 + 1e-3 * (k as f64).sin(), 1e-3 * (k as f64).cos());
+        let want = reference.step(Measurement { theta1: a, theta2: b }).unwrap();
+        if k >= 300 {
+            let got = client.step(k, sample_instant(k, 1e-3), a, b).unwrap();
+            assert_eq!(got.tau1.to_bits(), want.tau1.to_bits(), "step {k}");
+        }
+    }
+    drop(client);
+    let (status, _) = server.terminate();
+    assert!(
+        status.success(),
+        "the server did not survive SIGSTOP/SIGCONT: {status}"
+    );
+}
+
+#[test]
+fn server_stopped_and_continued_zenoh() {
+    server_stopped_and_continued(Target::zenoh(), &[]);
+}
+
+#[test]
+fn server_stopped_and_continued_iceoryx2() {
+    for extra in [&[][..], &["--busy-poll"][..]] {
+        let target = Target::iceoryx2();
+        server_stopped_and_continued(target.clone(), extra);
+        let Target::Iceoryx2(prefix) = target else {
+            unreachable!()
+        };
+        assert_iceoryx2_clean(&prefix);
+    }
+}

@@ -8,7 +8,7 @@ use std::time::Duration;
 use adrc::{ControllerConfig, Schedule};
 use common::{assert_iceoryx2_clean, Link, Server, Target};
 use plant::ExperimentConfig;
-use service::ResetParameters;
+use service::{ResetParameters, ServiceClient};
 
 const TIMEOUT: Duration = Duration::from_secs(5);
 
@@ -28,10 +28,21 @@ fn assert_same_trace(a: &plant::Trace, b: &plant::Trace) {
 }
 
 fn experiment_matches_inproc(target: Target) {
-    let config = short_experiment(8.0);
+    experiment_matches_inproc_polling(target, 8.0, false);
+}
+
+/// With `busy_poll`, the client spins on its replies and an iceoryx2 server
+/// spins on its requests.
+fn experiment_matches_inproc_polling(target: Target, seconds: f64, busy_poll: bool) {
+    let config = short_experiment(seconds);
     let inproc = plant::run(&config, &mut plant::InProcess(config.controller().unwrap())).unwrap();
-    let server = Server::start(&target, &["rig"], &[]);
-    let mut client = target.client("rig", TIMEOUT);
+    let spin_server = busy_poll && matches!(target, Target::Iceoryx2(_));
+    let server = Server::start(
+        &target,
+        &["rig"],
+        if spin_server { &["--busy-poll"] } else { &[] },
+    );
+    let mut client = ServiceClient::new(target.transport_polling("rig", TIMEOUT, busy_poll).unwrap());
     client.reset(&ResetParameters::default()).unwrap();
     let remote = plant::run(&config, &mut Link(client)).unwrap();
     assert_same_trace(&inproc.trace, &remote.trace);
@@ -49,6 +60,17 @@ fn zenoh_experiment_is_bit_identical_to_inproc() {
 fn iceoryx2_experiment_is_bit_identical_to_inproc() {
     let target = Target::iceoryx2();
     experiment_matches_inproc(target.clone());
+    let Target::Iceoryx2(prefix) = target else {
+        unreachable!()
+    };
+    assert_iceoryx2_clean(&prefix);
+}
+
+#[test]
+fn busy_poll_experiments_are_bit_identical_to_inproc() {
+    experiment_matches_inproc_polling(Target::zenoh(), 3.0, true);
+    let target = Target::iceoryx2();
+    experiment_matches_inproc_polling(target.clone(), 3.0, true);
     let Target::Iceoryx2(prefix) = target else {
         unreachable!()
     };

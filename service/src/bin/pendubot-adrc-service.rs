@@ -56,6 +56,7 @@ struct Args {
     #[arg(long)]
     iceoryx2_prefix: Option<String>,
     /// iceoryx2: spin instead of blocking (lowest latency, one core per instance).
+    /// zenoh servers always block: zenoh's own threads receive the queries.
     #[arg(long)]
     busy_poll: bool,
 }
@@ -85,6 +86,7 @@ fn run(args: Args) -> Result<(), String> {
                 connect: args.connect.clone(),
                 multicast_scouting: args.multicast_scouting,
                 lowlatency: args.zenoh_lowlatency,
+                busy_poll: false,
             };
             let server = ZenohServer::start(&options, &args.instances, timeout).map_err(|e| e.to_string())?;
             println!(

@@ -2,8 +2,9 @@
 //! and of a bare ping-pong of the same payload sizes (32 bytes out, 56 back) over
 //! the same transports, same wait/notify scheme and same settings, in one run:
 //! paced at 1 kHz for `--duration` seconds and back-to-back, the two paths in
-//! alternating blocks of 1000 round trips so that both see the same load (one after
-//! the other with `--busy-poll`, so that only one server spins). Release build only:
+//! alternating blocks of 1000 round trips so that both see the same load (with
+//! `--busy-poll` the iceoryx2 server of the idle path is paused with SIGSTOP, so
+//! that only one server spins at a time). Release build only:
 //! `cargo run --release -p service --bin service-bench`.
 
 use std::process::{Child, Command, Stdio};
@@ -14,7 +15,7 @@ use iceoryx2::port::client::Client;
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
 use service::client::{Iceoryx2Transport, ZenohTransport};
-use service::iox::{reply_event, service_name, Iceoryx2Options, IoxListener, IoxNotifier};
+use service::iox::{reply_event, service_name, wait_events, Iceoryx2Options, IoxListener, IoxNotifier};
 use service::stats::{RoundTripSummary, RoundTrips};
 use service::zenoh_config::ZenohOptions;
 use service::{ResetParameters, ServiceClient, Transport};
@@ -46,7 +47,8 @@ struct Args {
     /// Back-to-back round trips.
     #[arg(long, default_value_t = 60_000)]
     back_to_back: u64,
-    /// Busy-poll iceoryx2 on both sides.
+    /// Spin instead of blocking: iceoryx2 on both sides, zenoh in the client
+    /// (and the pacing between slots).
     #[arg(long)]
     busy_poll: bool,
     /// zenoh's low-latency transport on both sides.
@@ -93,6 +95,7 @@ impl RoundTrip for Protocol {
 struct BareZenoh {
     _session: zenoh::Session,
     querier: Querier<'static>,
+    busy_poll: bool,
 }
 
 impl RoundTrip for BareZenoh {
@@ -100,7 +103,16 @@ impl RoundTrip for BareZenoh {
         let mut ping = [0u8; 32];
         ping[..8].copy_from_slice(&k.to_le_bytes());
         let replies = self.querier.get().payload(ping.to_vec()).wait().expect("get");
-        let reply = replies.recv().expect("no echo reply");
+        let reply = if self.busy_poll {
+            loop {
+                if let Some(r) = replies.try_recv().expect("no echo reply") {
+                    break r;
+                }
+                service::pacing::spin_once();
+            }
+        } else {
+            replies.recv().expect("no echo reply")
+        };
         let bytes = reply.result().expect("echo ok").payload().to_bytes();
         assert_eq!(bytes.len(), 56);
     }
@@ -126,17 +138,31 @@ impl RoundTrip for BareIox {
                 return;
             }
             if self.busy_poll {
-                std::hint::spin_loop();
+                service::pacing::spin_once();
             } else {
-                self.listener
-                    .timed_wait(|_| {}, Duration::from_secs(2))
-                    .expect("wait");
+                wait_events(&self.listener, Duration::from_secs(2)).expect("wait");
             }
         }
     }
 }
 
+/// The bare echo server of `transport`, until stdin closes.
 fn echo_server(listen: &str, prefix: &str, busy_poll: bool, iceoryx2: bool, lowlatency: bool) {
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let stop2 = stop.clone();
+    std::thread::spawn(move || {
+        let mut sink = String::new();
+        let _ = std::io::stdin().read_line(&mut sink);
+        stop2.store(true, std::sync::atomic::Ordering::SeqCst);
+    });
+    if iceoryx2 {
+        echo_iceoryx2(prefix, busy_poll, &stop);
+    } else {
+        echo_zenoh(listen, lowlatency, &stop);
+    }
+}
+
+fn echo_zenoh(listen: &str, lowlatency: bool, stop: &std::sync::atomic::AtomicBool) {
     let options = ZenohOptions {
         listen: vec![listen.to_owned()],
         lowlatency,
@@ -150,20 +176,15 @@ fn echo_server(listen: &str, prefix: &str, busy_poll: bool, iceoryx2: bool, lowl
         })
         .wait()
         .unwrap();
-    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let stop2 = stop.clone();
-    std::thread::spawn(move || {
-        let mut sink = String::new();
-        let _ = std::io::stdin().read_line(&mut sink);
-        stop2.store(true, std::sync::atomic::Ordering::SeqCst);
-    });
-    if !iceoryx2 {
-        println!("echo serving");
-        while !stop.load(std::sync::atomic::Ordering::SeqCst) {
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        return;
+    println!("echo serving");
+    while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+        std::thread::sleep(Duration::from_millis(50));
     }
+}
+
+/// Like the protocol's step thread: blocks on the request event, or spins without
+/// ever draining it.
+fn echo_iceoryx2(prefix: &str, busy_poll: bool, stop: &std::sync::atomic::AtomicBool) {
     let iox = Iceoryx2Options {
         prefix: Some(prefix.to_owned()),
         busy_poll,
@@ -188,7 +209,7 @@ fn echo_server(listen: &str, prefix: &str, busy_poll: bool, iceoryx2: bool, lowl
     println!("echo serving");
     while !stop.load(std::sync::atomic::Ordering::SeqCst) {
         if !busy_poll {
-            listener.timed_wait(|_| {}, Duration::from_millis(50)).unwrap();
+            wait_events(&listener, Duration::from_millis(50)).unwrap();
         }
         let mut answered = false;
         while let Some(req) = server.receive().unwrap() {
@@ -204,12 +225,15 @@ fn echo_server(listen: &str, prefix: &str, busy_poll: bool, iceoryx2: bool, lowl
 }
 
 /// Round trips over `links`, `n` each, in alternating blocks of `chunk` so that
-/// every link sees the same load on the machine; paced at 1 kHz or back-to-back.
+/// every link sees the same load on the machine; paced at 1 kHz (spinning between
+/// slots with `spin`) or back-to-back.
 fn measure(
     links: &mut [Box<dyn RoundTrip>],
     paced: bool,
+    spin: bool,
     n: u64,
     chunk: u64,
+    activate: &mut dyn FnMut(usize),
 ) -> Vec<(RoundTripSummary, u64)> {
     let mut rts: Vec<RoundTrips> = links
         .iter()
@@ -218,6 +242,7 @@ fn measure(
     let mut misses = vec![0u64; links.len()];
     let mut next = vec![0u64; links.len()];
     for (i, link) in links.iter_mut().enumerate() {
+        activate(i);
         for _ in 0..200 {
             link.round_trip(next[i]); // warm-up, part of the same session's sequence
             next[i] += 1;
@@ -227,19 +252,12 @@ fn measure(
     let total = n * links.len() as u64;
     for slot in 0..total {
         let i = ((slot / chunk) % links.len() as u64) as usize;
+        if slot % chunk == 0 {
+            activate(i);
+        }
         if paced {
             let due = start + Duration::from_secs_f64(slot as f64 * 1e-3);
-            loop {
-                let now = Instant::now();
-                if now >= due {
-                    break;
-                }
-                if due - now > Duration::from_micros(200) {
-                    std::thread::sleep(due - now - Duration::from_micros(100));
-                } else {
-                    std::hint::spin_loop();
-                }
-            }
+            service::pacing::wait_until(due, spin);
         }
         let t0 = Instant::now();
         links[i].round_trip(next[i]);
@@ -251,6 +269,14 @@ fn measure(
         rts[i].record(d);
     }
     rts.iter().zip(misses).map(|(r, m)| (r.summary(), m)).collect()
+}
+
+/// Sends `sig` to `child`.
+fn signal(child: &Child, sig: libc::c_int) {
+    let pid = libc::pid_t::try_from(child.id()).expect("a pid");
+    // SAFETY: kill(2) with a pid of our own child and a valid signal number.
+    let rc = unsafe { libc::kill(pid, sig) };
+    assert_eq!(rc, 0, "kill({pid}, {sig}): {}", std::io::Error::last_os_error());
 }
 
 fn sibling(name: &str) -> std::path::PathBuf {
@@ -297,6 +323,7 @@ fn main() {
     let zopt = |ep: &str| ZenohOptions {
         connect: vec![ep.to_owned()],
         lowlatency: args.zenoh_lowlatency,
+        busy_poll: args.busy_poll,
         ..ZenohOptions::default()
     };
     let iopt = Iceoryx2Options {
@@ -323,83 +350,108 @@ fn main() {
             .iter()
             .map(|_| format!("tcp/127.0.0.1:{}", free_port()))
             .collect();
-        // Busy-polling servers must not spin at the same time: one after the other.
-        let groups: Vec<Vec<usize>> = if args.busy_poll {
-            vec![vec![0], vec![1]]
-        } else {
-            vec![vec![0, 1]]
-        };
-        for group in groups {
-            let mut servers: Vec<(Child, bool)> = group
-                .iter()
-                .map(|&p| {
-                    let endpoint = &endpoints[p];
-                    let mut cmd = if p == 0 {
-                        let mut c = Command::new(sibling("pendubot-adrc-service"));
-                        c.args(["--instance", "bench"]);
-                        if transport == "zenoh" {
-                            c.args(["--transport", "zenoh", "--listen", endpoint]);
-                            c.args(args.zenoh_lowlatency.then_some("--zenoh-lowlatency"));
-                        } else {
-                            c.args(["--transport", "iceoryx2", "--iceoryx2-prefix", &prefix]);
-                        }
-                        c.args(args.busy_poll.then_some("--busy-poll"))
-                            .stderr(Stdio::null());
-                        c
-                    } else {
-                        let mut c = Command::new(std::env::current_exe().unwrap());
-                        c.args(["echo-server", "--listen", endpoint, "--prefix", &prefix]);
-                        c.args(["--transport", transport]);
+        // Busy-polling servers must not spin at the same time: the one whose path
+        // is not measured is paused. (zenoh servers do not spin.)
+        let pause_idle = args.busy_poll && transport == "iceoryx2";
+        let mut servers: Vec<(Child, bool)> = (0..paths.len())
+            .map(|p| {
+                let endpoint = &endpoints[p];
+                let mut cmd = if p == 0 {
+                    let mut c = Command::new(sibling("pendubot-adrc-service"));
+                    c.args(["--instance", "bench"]);
+                    if transport == "zenoh" {
+                        c.args(["--transport", "zenoh", "--listen", endpoint]);
                         c.args(args.zenoh_lowlatency.then_some("--zenoh-lowlatency"));
-                        c.args(args.busy_poll.then_some("--busy-poll"))
-                            .stdin(Stdio::piped());
-                        c
-                    };
-                    let mut child = cmd
-                        .stdout(Stdio::piped())
-                        .spawn()
-                        .expect("server next to service-bench");
-                    wait_line(&mut child);
-                    (child, p == 0)
+                    } else {
+                        c.args(["--transport", "iceoryx2", "--iceoryx2-prefix", &prefix]);
+                        c.args(args.busy_poll.then_some("--busy-poll"));
+                    }
+                    c.stderr(Stdio::null());
+                    c
+                } else {
+                    let mut c = Command::new(std::env::current_exe().unwrap());
+                    c.args(["echo-server", "--listen", endpoint, "--prefix", &prefix]);
+                    c.args(["--transport", transport]);
+                    c.args(args.zenoh_lowlatency.then_some("--zenoh-lowlatency"));
+                    c.args(args.busy_poll.then_some("--busy-poll"))
+                        .stdin(Stdio::piped());
+                    c
+                };
+                let mut child = cmd
+                    .stdout(Stdio::piped())
+                    .spawn()
+                    .expect("server next to service-bench");
+                wait_line(&mut child);
+                if pause_idle {
+                    signal(&child, libc::SIGSTOP);
+                }
+                (child, p == 0)
+            })
+            .collect();
+        for (mode, paced, n) in modes {
+            let mut links: Vec<Box<dyn RoundTrip>> = (0..paths.len())
+                .map(|p| -> Box<dyn RoundTrip> {
+                    match (transport, p) {
+                        ("zenoh", 0) => protocol(Box::new(
+                            ZenohTransport::connect(&zopt(&endpoints[0]), "bench", timeout).unwrap(),
+                        )),
+                        ("zenoh", _) => Box::new(bare_zenoh(&zopt(&endpoints[1]), timeout)),
+                        (_, 0) => {
+                            if pause_idle {
+                                signal(&servers[0].0, libc::SIGCONT);
+                            }
+                            let link = protocol(Box::new(
+                                Iceoryx2Transport::connect(&iopt, "bench", timeout).unwrap(),
+                            ));
+                            if pause_idle {
+                                signal(&servers[0].0, libc::SIGSTOP);
+                            }
+                            link
+                        }
+                        _ => Box::new(bare_iox(&iopt)),
+                    }
                 })
                 .collect();
-            for (mode, paced, n) in modes {
-                let mut links: Vec<Box<dyn RoundTrip>> = group
-                    .iter()
-                    .map(|&p| -> Box<dyn RoundTrip> {
-                        match (transport, p) {
-                            ("zenoh", 0) => protocol(Box::new(
-                                ZenohTransport::connect(&zopt(&endpoints[0]), "bench", timeout).unwrap(),
-                            )),
-                            ("zenoh", _) => Box::new(bare_zenoh(&zopt(&endpoints[1]), timeout)),
-                            (_, 0) => protocol(Box::new(
-                                Iceoryx2Transport::connect(&iopt, "bench", timeout).unwrap(),
-                            )),
-                            _ => Box::new(bare_iox(&iopt)),
-                        }
-                    })
-                    .collect();
-                let out = measure(&mut links, paced.is_some(), n, 1000);
-                for (&p, (s, misses)) in group.iter().zip(out) {
-                    let path = paths[p];
-                    println!(
-                        "| {transport} | {path} | {mode} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {misses} |",
-                        s.count, s.p50_us, s.p99_us, s.p999_us, s.max_us, s.mean_us
-                    );
-                    results.insert((transport, mode, path), s);
+            let mut active: Option<usize> = None;
+            let mut activate = |i: usize| {
+                if pause_idle && active != Some(i) {
+                    if let Some(a) = active {
+                        signal(&servers[a].0, libc::SIGSTOP);
+                    }
+                    signal(&servers[i].0, libc::SIGCONT);
+                    active = Some(i);
                 }
+            };
+            let out = measure(
+                &mut links,
+                paced.is_some(),
+                args.busy_poll,
+                n,
+                1000,
+                &mut activate,
+            );
+            if let Some(a) = active {
+                signal(&servers[a].0, libc::SIGSTOP);
             }
-            for (server, is_service) in servers.iter_mut() {
-                if *is_service {
-                    let _ = Command::new("kill")
-                        .arg("-TERM")
-                        .arg(server.id().to_string())
-                        .status();
-                } else {
-                    drop(server.stdin.take());
-                }
-                let _ = server.wait();
+            for (p, (s, misses)) in out.into_iter().enumerate() {
+                let path = paths[p];
+                println!(
+                    "| {transport} | {path} | {mode} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {misses} |",
+                    s.count, s.p50_us, s.p99_us, s.p999_us, s.max_us, s.mean_us
+                );
+                results.insert((transport, mode, path), s);
             }
+        }
+        for (server, is_service) in servers.iter_mut() {
+            if pause_idle {
+                signal(server, libc::SIGCONT);
+            }
+            if *is_service {
+                signal(server, libc::SIGTERM);
+            } else {
+                drop(server.stdin.take());
+            }
+            let _ = server.wait();
         }
     }
     println!();
@@ -440,6 +492,7 @@ fn bare_zenoh(options: &ZenohOptions, timeout: Duration) -> BareZenoh {
     BareZenoh {
         _session: session,
         querier,
+        busy_poll: options.busy_poll,
     }
 }
 

@@ -52,10 +52,20 @@ impl Target {
         Target::Iceoryx2(unique_prefix())
     }
     pub fn transport(&self, instance: &str, timeout: Duration) -> Result<Box<dyn Transport + Send>, String> {
+        self.transport_polling(instance, timeout, false)
+    }
+    /// A transport that spins on its replies with `busy_poll`.
+    pub fn transport_polling(
+        &self,
+        instance: &str,
+        timeout: Duration,
+        busy_poll: bool,
+    ) -> Result<Box<dyn Transport + Send>, String> {
         match self {
             Target::Zenoh(endpoint) => {
                 let options = ZenohOptions {
                     connect: vec![endpoint.clone()],
+                    busy_poll,
                     ..ZenohOptions::default()
                 };
                 ZenohTransport::connect(&options, instance, timeout)
@@ -65,7 +75,7 @@ impl Target {
             Target::Iceoryx2(prefix) => {
                 let options = Iceoryx2Options {
                     prefix: Some(prefix.clone()),
-                    busy_poll: false,
+                    busy_poll,
                 };
                 Iceoryx2Transport::connect(&options, instance, timeout)
                     .map(|t| Box::new(t) as Box<dyn Transport + Send>)
