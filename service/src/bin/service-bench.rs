@@ -4,7 +4,8 @@
 //! paced at 1 kHz for `--duration` seconds and back-to-back, the two paths in
 //! alternating blocks of 1000 round trips so that both see the same load (with
 //! `--busy-poll` the iceoryx2 server of the idle path is paused with SIGSTOP, so
-//! that only one server spins at a time). Release build only:
+//! that only one server spins at a time). `--pin` puts the servers on CPU 1 and the
+//! client on CPU 0, for the same thread placement on both paths. Release build only:
 //! `cargo run --release -p service --bin service-bench`.
 
 use std::process::{Child, Command, Stdio};
@@ -54,6 +55,11 @@ struct Args {
     /// zenoh's low-latency transport on both sides.
     #[arg(long)]
     zenoh_lowlatency: bool,
+    /// Pin the servers to CPU 1 and the client to CPU 0, so that protocol and
+    /// bare get the same placement (unpinned, the scheduler may put a pair of
+    /// threads that wake each other on one CPU or on two, a different latency).
+    #[arg(long)]
+    pin: bool,
     /// Only these transports (`zenoh`, `iceoryx2`); default both.
     #[arg(long)]
     only: Option<String>,
@@ -271,6 +277,23 @@ fn measure(
     rts.iter().zip(misses).map(|(r, m)| (r.summary(), m)).collect()
 }
 
+/// Pins the calling thread (and the threads and processes it starts later) to `cpu`.
+fn pin_to(cpu: usize) {
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET and
+    // sched_setaffinity only touch it and the calling thread (pid 0).
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        let rc = libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
+        assert_eq!(
+            rc,
+            0,
+            "sched_setaffinity({cpu}): {}",
+            std::io::Error::last_os_error()
+        );
+    }
+}
+
 /// Sends `sig` to `child`.
 fn signal(child: &Child, sig: libc::c_int) {
     let pid = libc::pid_t::try_from(child.id()).expect("a pid");
@@ -340,6 +363,11 @@ fn main() {
     );
     println!("|---|---|---|---:|---:|---:|---:|---:|---:|---:|");
     let mut results = std::collections::BTreeMap::new();
+    if args.pin {
+        // Servers spawned from now on inherit CPU 1; the client thread moves to
+        // CPU 0 once they run (see `pin_to` in the loop below).
+        pin_to(1);
+    }
     let transports: Vec<&str> = ["iceoryx2", "zenoh"]
         .into_iter()
         .filter(|t| args.only.as_deref().is_none_or(|o| o == *t))
@@ -388,6 +416,9 @@ fn main() {
                 (child, p == 0)
             })
             .collect();
+        if args.pin {
+            pin_to(0);
+        }
         for (mode, paced, n) in modes {
             let mut links: Vec<Box<dyn RoundTrip>> = (0..paths.len())
                 .map(|p| -> Box<dyn RoundTrip> {
@@ -441,6 +472,9 @@ fn main() {
                 );
                 results.insert((transport, mode, path), s);
             }
+        }
+        if args.pin {
+            pin_to(1);
         }
         for (server, is_service) in servers.iter_mut() {
             if pause_idle {
