@@ -133,8 +133,12 @@ pub fn description() -> ModelDescription {
         );
     }
     variables.push(
-        Variable::parameter("substeps", vr::SUBSTEPS, Start::Integer(config.substeps as i32))
-            .describe("RK4 sub-steps per communication step"),
+        Variable::parameter("substeps", vr::SUBSTEPS, Start::Integer(config.substeps as i32)).describe(
+            format!(
+                "RK4 sub-steps per communication step, 1 to {}",
+                plant::MAX_SUBSTEPS
+            ),
+        ),
     );
     ModelDescription {
         model_name: "PendubotPlant",
@@ -192,12 +196,16 @@ pub fn config_from(values: &Values) -> Result<PlantConfig, ModelError> {
     let i = vr::THETA1_INITIAL as usize;
     c.initial_state = [r[i], r[i + 1], r[i + 2], r[i + 3]];
     let substeps = values.integer[vr::SUBSTEPS as usize];
-    if substeps < 1 {
+    let Some(substeps) = u32::try_from(substeps)
+        .ok()
+        .filter(|n| (1..=plant::MAX_SUBSTEPS).contains(n))
+    else {
         return Err(ModelError(format!(
-            "parameter `substeps` must be at least 1, got {substeps}"
+            "parameter `substeps` must be from 1 to {}, got {substeps}",
+            plant::MAX_SUBSTEPS
         )));
-    }
-    c.substeps = substeps as u32;
+    };
+    c.substeps = substeps;
     c.validate("plant").map_err(|e| {
         let key = e.key.rsplit('.').next().unwrap_or(&e.key).to_owned();
         let name = match key.as_str() {

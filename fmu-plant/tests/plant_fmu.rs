@@ -85,10 +85,21 @@ fn non_finite_inputs_and_bad_parameters_are_refused() {
     let err = c.do_step(0.0, 1e-3).unwrap_err();
     assert!(err.message.contains("`tau1` is not finite"), "{}", err.message);
 
+    for bad in [0, -3, 1001, i32::MAX] {
+        let mut c = fmu.instantiate("param", false).unwrap();
+        c.enter_initialization_mode().unwrap();
+        c.set_integer(&[fmu.integer_vr("substeps").unwrap()], &[bad])
+            .unwrap();
+        let err = c.exit_initialization_mode().unwrap_err();
+        assert!(
+            err.message.contains("`substeps` must be from 1 to 1000"),
+            "{bad}: {}",
+            err.message
+        );
+    }
     let mut c = fmu.instantiate("param", false).unwrap();
     c.enter_initialization_mode().unwrap();
-    c.set_integer(&[fmu.integer_vr("substeps").unwrap()], &[0])
+    c.set_integer(&[fmu.integer_vr("substeps").unwrap()], &[1000])
         .unwrap();
-    let err = c.exit_initialization_mode().unwrap_err();
-    assert!(err.message.contains("`substeps`"), "{}", err.message);
+    c.exit_initialization_mode().unwrap();
 }

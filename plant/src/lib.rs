@@ -22,5 +22,5 @@ pub use experiment::{
     run, ControllerLink, ExperimentConfig, InProcess, LinkError, RunConfig, RunError, RunOutput,
 };
 pub use model::{Friction, Pendubot, State};
-pub use plant::{Plant, PlantConfig};
+pub use plant::{Plant, PlantConfig, DEFAULT_SUBSTEPS, MAX_SUBSTEPS};
 pub use trace::{Metrics, Trace, TraceRow, TRACE_COLUMNS};

@@ -32,6 +32,12 @@ pub struct PlantConfig {
 /// BENCHMARKS.md gives the cost of each choice.
 pub const DEFAULT_SUBSTEPS: u32 = 4;
 
+/// Most RK4 sub-steps per sample a configuration may ask for. Past about ten the
+/// integration error is at rounding level already; the bound keeps a typo (say
+/// 4 000 000) from turning every 1 ms step into seconds of work, and 1000 sub-steps
+/// still run faster than real time (about 0.25 ms per sample).
+pub const MAX_SUBSTEPS: u32 = 1000;
+
 impl Default for PlantConfig {
     fn default() -> Self {
         Self {
@@ -70,11 +76,11 @@ impl PlantConfig {
                 f.coulomb_velocity,
             ));
         }
-        if self.substeps == 0 {
+        if !(1..=MAX_SUBSTEPS).contains(&self.substeps) {
             return Err(ConfigError::new(
                 format!("{path}.substeps"),
-                "must be at least 1",
-                0.0,
+                "must be from 1 to 1000 (plant::MAX_SUBSTEPS)",
+                f64::from(self.substeps),
             ));
         }
         if let Some(limit) = self.torque_limit {
@@ -168,5 +174,30 @@ impl Plant {
             h,
             self.config.substeps,
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn substeps_from_1_to_max() {
+        for (n, ok) in [
+            (0, false),
+            (1, true),
+            (MAX_SUBSTEPS, true),
+            (MAX_SUBSTEPS + 1, false),
+        ] {
+            let config = PlantConfig {
+                substeps: n,
+                ..PlantConfig::default()
+            };
+            let result = config.validate("plant");
+            assert_eq!(result.is_ok(), ok, "{n}: {result:?}");
+            if let Err(e) = result {
+                assert_eq!(e.key, "plant.substeps");
+            }
+        }
     }
 }
