@@ -46,148 +46,75 @@ const WRITABLE: u16 = INSTANTIATED | INIT | STEP_COMPLETE;
 /// States of the status inquiries.
 const STATUS: u16 = STEP_COMPLETE | STEP_FAILED | STEP_CANCELED | TERMINATED;
 
-/// The fmi2 functions that take an instance.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[allow(missing_docs)]
-pub enum Function {
-    SetDebugLogging,
-    FreeInstance,
-    SetupExperiment,
-    EnterInitializationMode,
-    ExitInitializationMode,
-    Terminate,
-    Reset,
-    GetReal,
-    GetInteger,
-    GetBoolean,
-    GetString,
-    SetReal,
-    SetInteger,
-    SetBoolean,
-    SetString,
-    GetFMUstate,
-    SetFMUstate,
-    FreeFMUstate,
-    SerializedFMUstateSize,
-    SerializeFMUstate,
-    DeSerializeFMUstate,
-    GetDirectionalDerivative,
-    SetRealInputDerivatives,
-    GetRealOutputDerivatives,
-    DoStep,
-    CancelStep,
-    GetStatus,
-    GetRealStatus,
-    GetIntegerStatus,
-    GetBooleanStatus,
-    GetStringStatus,
+/// Defines [`Function`] from one table, `Name => states`: the variant, its place
+/// in [`Function::ALL`], its C name (`fmi2` + `Name`) and the states it may be
+/// called in ([`Function::mask`]).
+macro_rules! fmi2_functions {
+    ($($name:ident => $mask:expr,)*) => {
+        /// The fmi2 functions that take an instance.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        #[allow(missing_docs)]
+        pub enum Function {
+            $($name,)*
+        }
+
+        impl Function {
+            /// Every function that takes an instance, in the order of the FMI 2.0 headers.
+            pub const ALL: [Function; [$(stringify!($name)),*].len()] = [$(Function::$name),*];
+
+            /// The C name, e.g. `fmi2DoStep`.
+            pub fn name(self) -> &'static str {
+                match self {
+                    $(Function::$name => concat!("fmi2", stringify!($name)),)*
+                }
+            }
+
+            /// The set of states (a bit mask of [`FmuState`]) the function may be called in.
+            pub fn mask(self) -> u16 {
+                match self {
+                    $(Function::$name => $mask,)*
+                }
+            }
+        }
+    };
+}
+
+fmi2_functions! {
+    SetDebugLogging => ANY_BUT_FATAL,
+    FreeInstance => ANY_BUT_FATAL,
+    SetupExperiment => INSTANTIATED,
+    EnterInitializationMode => INSTANTIATED,
+    ExitInitializationMode => INIT,
+    Terminate => STEP_COMPLETE | STEP_FAILED,
+    Reset => ANY_BUT_FATAL,
+    GetReal => READABLE,
+    GetInteger => READABLE,
+    GetBoolean => READABLE,
+    GetString => READABLE,
+    SetReal => WRITABLE,
+    SetInteger => WRITABLE,
+    SetBoolean => WRITABLE,
+    SetString => WRITABLE,
+    GetFMUstate => ANY_BUT_FATAL,
+    SetFMUstate => ANY_BUT_FATAL,
+    FreeFMUstate => ANY_BUT_FATAL,
+    SerializedFMUstateSize => ANY_BUT_FATAL,
+    SerializeFMUstate => ANY_BUT_FATAL,
+    DeSerializeFMUstate => ANY_BUT_FATAL,
+    GetDirectionalDerivative => READABLE,
+    SetRealInputDerivatives => WRITABLE,
+    GetRealOutputDerivatives => STEP_COMPLETE | STEP_FAILED | STEP_CANCELED | TERMINATED | ERROR,
+    DoStep => STEP_COMPLETE,
+    // Only while a step is in progress, which never happens here.
+    CancelStep => 0,
+    GetStatus => STATUS,
+    GetRealStatus => STATUS,
+    GetIntegerStatus => STATUS,
+    GetBooleanStatus => STATUS,
+    GetStringStatus => STATUS,
 }
 
 impl Function {
-    /// Every function that takes an instance, in the order of the FMI 2.0 headers.
-    pub const ALL: [Function; 31] = {
-        use Function::*;
-        [
-            SetDebugLogging,
-            FreeInstance,
-            SetupExperiment,
-            EnterInitializationMode,
-            ExitInitializationMode,
-            Terminate,
-            Reset,
-            GetReal,
-            GetInteger,
-            GetBoolean,
-            GetString,
-            SetReal,
-            SetInteger,
-            SetBoolean,
-            SetString,
-            GetFMUstate,
-            SetFMUstate,
-            FreeFMUstate,
-            SerializedFMUstateSize,
-            SerializeFMUstate,
-            DeSerializeFMUstate,
-            GetDirectionalDerivative,
-            SetRealInputDerivatives,
-            GetRealOutputDerivatives,
-            DoStep,
-            CancelStep,
-            GetStatus,
-            GetRealStatus,
-            GetIntegerStatus,
-            GetBooleanStatus,
-            GetStringStatus,
-        ]
-    };
-
-    /// The C name, e.g. `fmi2DoStep`.
-    pub fn name(self) -> &'static str {
-        use Function::*;
-        match self {
-            SetDebugLogging => "fmi2SetDebugLogging",
-            FreeInstance => "fmi2FreeInstance",
-            SetupExperiment => "fmi2SetupExperiment",
-            EnterInitializationMode => "fmi2EnterInitializationMode",
-            ExitInitializationMode => "fmi2ExitInitializationMode",
-            Terminate => "fmi2Terminate",
-            Reset => "fmi2Reset",
-            GetReal => "fmi2GetReal",
-            GetInteger => "fmi2GetInteger",
-            GetBoolean => "fmi2GetBoolean",
-            GetString => "fmi2GetString",
-            SetReal => "fmi2SetReal",
-            SetInteger => "fmi2SetInteger",
-            SetBoolean => "fmi2SetBoolean",
-            SetString => "fmi2SetString",
-            GetFMUstate => "fmi2GetFMUstate",
-            SetFMUstate => "fmi2SetFMUstate",
-            FreeFMUstate => "fmi2FreeFMUstate",
-            SerializedFMUstateSize => "fmi2SerializedFMUstateSize",
-            SerializeFMUstate => "fmi2SerializeFMUstate",
-            DeSerializeFMUstate => "fmi2DeSerializeFMUstate",
-            GetDirectionalDerivative => "fmi2GetDirectionalDerivative",
-            SetRealInputDerivatives => "fmi2SetRealInputDerivatives",
-            GetRealOutputDerivatives => "fmi2GetRealOutputDerivatives",
-            DoStep => "fmi2DoStep",
-            CancelStep => "fmi2CancelStep",
-            GetStatus => "fmi2GetStatus",
-            GetRealStatus => "fmi2GetRealStatus",
-            GetIntegerStatus => "fmi2GetIntegerStatus",
-            GetBooleanStatus => "fmi2GetBooleanStatus",
-            GetStringStatus => "fmi2GetStringStatus",
-        }
-    }
-
-    /// The set of states (a bit mask of [`FmuState`]) the function may be called in.
-    pub fn mask(self) -> u16 {
-        use Function::*;
-        match self {
-            SetDebugLogging => ANY_BUT_FATAL,
-            FreeInstance => ANY_BUT_FATAL,
-            SetupExperiment | EnterInitializationMode => INSTANTIATED,
-            ExitInitializationMode => INIT,
-            Terminate => STEP_COMPLETE | STEP_FAILED,
-            Reset => ANY_BUT_FATAL,
-            GetReal | GetInteger | GetBoolean | GetString => READABLE,
-            SetReal | SetInteger | SetBoolean | SetString => WRITABLE,
-            GetFMUstate
-            | SetFMUstate
-            | FreeFMUstate
-            | SerializedFMUstateSize
-            | SerializeFMUstate
-            | DeSerializeFMUstate => ANY_BUT_FATAL,
-            GetDirectionalDerivative => READABLE,
-            SetRealInputDerivatives => WRITABLE,
-            GetRealOutputDerivatives => STEP_COMPLETE | STEP_FAILED | STEP_CANCELED | TERMINATED | ERROR,
-            DoStep => STEP_COMPLETE,
-            // Only while a step is in progress, which never happens here.
-            CancelStep => 0,
-            GetStatus | GetRealStatus | GetIntegerStatus | GetBooleanStatus | GetStringStatus => STATUS,
-        }
-    }
-
     /// Whether the function may be called in `state`.
     pub fn allowed_in(self, state: FmuState) -> bool {
         self.mask() & state as u16 != 0
