@@ -6,7 +6,7 @@ mod common;
 use std::time::Duration;
 
 use adrc::{sample_instant, Controller, ControllerConfig, Measurement, Schedule};
-use common::{assert_iceoryx2_clean, Server, Target};
+use common::{on_iceoryx2, Server, Target};
 use rand::{RngExt, SeedableRng};
 use service::wire::{StepReply, StepRequest, SEQ_UNKNOWN};
 use service::{ResetParameters, Status};
@@ -172,10 +172,5 @@ fn zenoh_bad_input_beside_a_good_session() {
 
 #[test]
 fn iceoryx2_bad_input_beside_a_good_session() {
-    let target = Target::iceoryx2();
-    good_beside_bad(target.clone());
-    let Target::Iceoryx2(prefix) = target else {
-        unreachable!()
-    };
-    assert_iceoryx2_clean(&prefix);
+    on_iceoryx2(good_beside_bad);
 }

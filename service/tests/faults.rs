@@ -9,7 +9,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use adrc::{sample_instant, Controller, ControllerConfig, Measurement, Schedule};
-use common::{assert_iceoryx2_clean, Server, Target};
+use common::{on_iceoryx2, Server, Target};
 use service::wire::StepRequest;
 use service::{ClientError, ResetParameters, Status};
 
@@ -110,12 +110,7 @@ fn client_killed_mid_session_zenoh() {
 
 #[test]
 fn client_killed_mid_session_iceoryx2() {
-    let target = Target::iceoryx2();
-    client_killed_mid_session(target.clone());
-    let Target::Iceoryx2(prefix) = target else {
-        unreachable!()
-    };
-    assert_iceoryx2_clean(&prefix);
+    on_iceoryx2(client_killed_mid_session);
 }
 
 fn server_killed_mid_session(target: Target) {
@@ -152,12 +147,7 @@ fn server_killed_mid_session_zenoh() {
 
 #[test]
 fn server_killed_mid_session_iceoryx2() {
-    let target = Target::iceoryx2();
-    server_killed_mid_session(target.clone());
-    let Target::Iceoryx2(prefix) = target else {
-        unreachable!()
-    };
-    assert_iceoryx2_clean(&prefix);
+    on_iceoryx2(server_killed_mid_session);
 }
 
 #[test]
@@ -168,19 +158,16 @@ fn absent_server_is_a_clear_error() {
         e.contains("pendubot-adrc-service") || e.contains("not served"),
         "{e}"
     );
-    let target = Target::iceoryx2();
-    let e = target
-        .transport("nobody", Duration::from_millis(500))
-        .err()
-        .expect("no iceoryx2 server");
-    assert!(
-        e.contains("is `pendubot-adrc-service --transport iceoryx2 --instance nobody` running"),
-        "{e}"
-    );
-    let Target::Iceoryx2(prefix) = target else {
-        unreachable!()
-    };
-    assert_iceoryx2_clean(&prefix);
+    on_iceoryx2(|target| {
+        let e = target
+            .transport("nobody", Duration::from_millis(500))
+            .err()
+            .expect("no iceoryx2 server");
+        assert!(
+            e.contains("is `pendubot-adrc-service --transport iceoryx2 --instance nobody` running"),
+            "{e}"
+        );
+    });
 }
 
 /// The server stopped and continued mid-session (Ctrl-Z and `fg`, or a debugger):
@@ -224,11 +211,6 @@ fn server_stopped_and_continued_zenoh() {
 #[test]
 fn server_stopped_and_continued_iceoryx2() {
     for extra in [&[][..], &["--busy-poll"][..]] {
-        let target = Target::iceoryx2();
-        server_stopped_and_continued(target.clone(), extra);
-        let Target::Iceoryx2(prefix) = target else {
-            unreachable!()
-        };
-        assert_iceoryx2_clean(&prefix);
+        on_iceoryx2(|target| server_stopped_and_continued(target, extra));
     }
 }

@@ -6,7 +6,7 @@ mod common;
 use std::time::Duration;
 
 use adrc::{ControllerConfig, Schedule};
-use common::{assert_iceoryx2_clean, Link, Server, Target};
+use common::{on_iceoryx2, Link, Server, Target};
 use plant::ExperimentConfig;
 use service::{ResetParameters, ServiceClient};
 
@@ -58,23 +58,13 @@ fn zenoh_experiment_is_bit_identical_to_inproc() {
 
 #[test]
 fn iceoryx2_experiment_is_bit_identical_to_inproc() {
-    let target = Target::iceoryx2();
-    experiment_matches_inproc(target.clone());
-    let Target::Iceoryx2(prefix) = target else {
-        unreachable!()
-    };
-    assert_iceoryx2_clean(&prefix);
+    on_iceoryx2(experiment_matches_inproc);
 }
 
 #[test]
 fn busy_poll_experiments_are_bit_identical_to_inproc() {
     experiment_matches_inproc_polling(Target::zenoh(), 3.0, true);
-    let target = Target::iceoryx2();
-    experiment_matches_inproc_polling(target.clone(), 3.0, true);
-    let Target::Iceoryx2(prefix) = target else {
-        unreachable!()
-    };
-    assert_iceoryx2_clean(&prefix);
+    on_iceoryx2(|target| experiment_matches_inproc_polling(target, 3.0, true));
 }
 
 /// Two instances of one server, with different parameters, stepped alternately:
@@ -122,12 +112,7 @@ fn zenoh_instances_never_mix() {
 
 #[test]
 fn iceoryx2_instances_never_mix() {
-    let target = Target::iceoryx2();
-    instances_never_mix(target.clone());
-    let Target::Iceoryx2(prefix) = target else {
-        unreachable!()
-    };
-    assert_iceoryx2_clean(&prefix);
+    on_iceoryx2(instances_never_mix);
 }
 
 #[test]

@@ -48,9 +48,6 @@ impl Target {
     pub fn zenoh() -> Self {
         Target::Zenoh(format!("tcp/127.0.0.1:{}", free_port()))
     }
-    pub fn iceoryx2() -> Self {
-        Target::Iceoryx2(unique_prefix())
-    }
     pub fn transport(&self, instance: &str, timeout: Duration) -> Result<Box<dyn Transport + Send>, String> {
         self.transport_polling(instance, timeout, false)
     }
@@ -218,6 +215,14 @@ pub fn iceoryx2_leftovers(prefix: &str) -> Vec<String> {
         }
     }
     found
+}
+
+/// Runs `test` against a fresh iceoryx2 target (a prefix of its own), then checks
+/// that it left nothing behind.
+pub fn on_iceoryx2(test: impl FnOnce(Target)) {
+    let prefix = unique_prefix();
+    test(Target::Iceoryx2(prefix.clone()));
+    assert_iceoryx2_clean(&prefix);
 }
 
 /// Asserts that a finished iceoryx2 test left only the domain segment, then
