@@ -3,6 +3,8 @@ messages, and the paper's Pendubot (model (1), RK4) written in Python."""
 
 import math
 import os
+import shutil
+import struct
 import time
 from ctypes import byref
 from pathlib import Path
@@ -17,6 +19,7 @@ from fmpy.fmi2 import (
 )
 from fmpy.fmi1 import calloc, free
 from fmpy.logging import addLoggerProxy
+import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 TS = 0.001
@@ -29,6 +32,27 @@ def target_dir() -> Path:
 def fmu_path(name: str) -> Path:
     """target/fmu/<name>.fmu, built by `cargo run -p fmu-package --release`."""
     return target_dir() / "fmu" / f"{name}.fmu"
+
+
+def built_fmu(name: str) -> Path:
+    """fmu_path(name); fails the test with how to build it when it is missing."""
+    path = fmu_path(name)
+    if not path.exists():
+        pytest.fail(f"{path} is missing: build it with `cargo run -p fmu-package --release`")
+    return path
+
+
+def unpacked(path: Path):
+    """For a fixture (`yield from`): the FMU unpacked into a temporary folder,
+    removed afterwards."""
+    d = extract(str(path))
+    yield d
+    shutil.rmtree(d, ignore_errors=True)
+
+
+def bits(x: float) -> bytes:
+    """The IEEE 754 bytes of x, to compare floats to the bit."""
+    return struct.pack("<d", x)
 
 
 class Logged:

@@ -5,17 +5,15 @@ loop with a Python plant, simulate_fmu, FMU states and illegal sequences."""
 import csv
 import json
 import math
-import shutil
-import struct
 import subprocess
 
 import numpy as np
 import pytest
-from fmpy import extract, simulate_fmu
+from fmpy import simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from fmu_support import Logged, closed_loop, fmu_path, metrics, slave, started
+from fmu_support import Logged, bits, built_fmu, closed_loop, fmu_path, metrics, slave, started, unpacked
 
 FMI2_FUNCTIONS = """
 fmi2GetTypesPlatform fmi2GetVersion fmi2SetDebugLogging fmi2Instantiate fmi2FreeInstance
@@ -28,23 +26,14 @@ fmi2GetRealStatus fmi2GetIntegerStatus fmi2GetBooleanStatus fmi2GetStringStatus
 """.split()
 
 
-def bits(x: float) -> bytes:
-    return struct.pack("<d", x)
-
-
 @pytest.fixture(scope="session")
 def fmu():
-    path = fmu_path("PendubotADRC")
-    if not path.exists():
-        pytest.fail(f"{path} is missing: build it with `cargo run -p fmu-package --release`")
-    return path
+    return built_fmu("PendubotADRC")
 
 
 @pytest.fixture(scope="session")
 def unzipped(fmu):
-    d = extract(str(fmu))
-    yield d
-    shutil.rmtree(d, ignore_errors=True)
+    yield from unpacked(fmu)
 
 
 @pytest.fixture(scope="session")

@@ -5,38 +5,26 @@ examples/cosim_fmpy.py against `pendubot run`."""
 import csv
 import json
 import os
-import shutil
-import struct
 import subprocess
 import sys
 
 import pytest
-from fmpy import extract
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from fmu_support import REPO, Logged, fmu_path, slave
+from fmu_support import REPO, Logged, bits, built_fmu, fmu_path, slave, unpacked
 
 EXAMPLE = REPO / "examples" / "cosim_fmpy.py"
 
 
-def bits(x: float) -> bytes:
-    return struct.pack("<d", x)
-
-
 @pytest.fixture(scope="session")
 def plant_fmu():
-    path = fmu_path("PendubotPlant")
-    if not path.exists():
-        pytest.fail(f"{path} is missing: build it with `cargo run -p fmu-package --release`")
-    return path
+    return built_fmu("PendubotPlant")
 
 
 @pytest.fixture(scope="session")
 def plant_dir(plant_fmu):
-    d = extract(str(plant_fmu))
-    yield d
-    shutil.rmtree(d, ignore_errors=True)
+    yield from unpacked(plant_fmu)
 
 
 def plant(path, unzipdir, log=None, **parameters):
