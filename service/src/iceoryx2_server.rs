@@ -35,22 +35,28 @@ struct Side<S> {
     replies: IoxNotifier,
 }
 
-fn event_ports(node: &Node<ipc::Service>, name: &str) -> Result<(IoxListener, IoxNotifier), IoxError> {
-    let event = |name: &str| {
-        node.service_builder(&service_name(name)?)
-            .event()
-            .open_or_create()
-            .map_err(|e| ierr(name)(&e))
-    };
-    let listener = event(name)?
-        .listener_builder()
-        .create()
-        .map_err(|e| ierr("listener")(&e))?;
-    let notifier = event(&reply_event(name))?
-        .notifier_builder()
-        .create()
-        .map_err(|e| ierr("notifier")(&e))?;
-    Ok((listener, notifier))
+impl<S> Side<S> {
+    /// `server` with the event ports of service `name`: a listener for the
+    /// clients' request events, a notifier of `<name>/reply`.
+    fn new(node: &Node<ipc::Service>, name: &str, server: S) -> Result<Self, IoxError> {
+        let event = |name: &str| {
+            node.service_builder(&service_name(name)?)
+                .event()
+                .open_or_create()
+                .map_err(|e| ierr(name)(&e))
+        };
+        Ok(Self {
+            server,
+            requests: event(name)?
+                .listener_builder()
+                .create()
+                .map_err(|e| ierr("listener")(&e))?,
+            replies: event(&reply_event(name))?
+                .notifier_builder()
+                .create()
+                .map_err(|e| ierr("notifier")(&e))?,
+        })
+    }
 }
 
 fn step_side(node: &Node<ipc::Service>, instance: &str) -> Result<Side<StepServer>, IoxError> {
@@ -63,12 +69,7 @@ fn step_side(node: &Node<ipc::Service>, instance: &str) -> Result<Side<StepServe
         .server_builder()
         .create()
         .map_err(|e| ierr("step server")(&e))?;
-    let (requests, replies) = event_ports(node, &name)?;
-    Ok(Side {
-        server,
-        requests,
-        replies,
-    })
+    Side::new(node, &name, server)
 }
 
 fn reset_side(node: &Node<ipc::Service>, instance: &str) -> Result<Side<ResetServer>, IoxError> {
@@ -83,12 +84,7 @@ fn reset_side(node: &Node<ipc::Service>, instance: &str) -> Result<Side<ResetSer
         .allocation_strategy(AllocationStrategy::PowerOfTwo)
         .create()
         .map_err(|e| ierr("reset server")(&e))?;
-    let (requests, replies) = event_ports(node, &name)?;
-    Ok(Side {
-        server,
-        requests,
-        replies,
-    })
+    Side::new(node, &name, server)
 }
 
 /// Removes the resources of dead iceoryx2 nodes (of this prefix).
