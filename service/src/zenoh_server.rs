@@ -2,6 +2,7 @@
 //! and `.../reset` and the liveliness token `.../alive`, all on one zenoh session.
 //! Each query is handed to the transport-independent [`Instance`].
 
+use std::borrow::Cow;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -41,11 +42,10 @@ pub struct ZenohServer {
     served: Vec<Served>,
 }
 
-fn payload_of(query: &Query) -> Vec<u8> {
-    query
-        .payload()
-        .map(|p| p.to_bytes().into_owned())
-        .unwrap_or_default()
+/// The query's payload, borrowed when zenoh holds it in one piece (a step's 32
+/// bytes always are), copied only otherwise.
+fn payload_of(query: &Query) -> Cow<'_, [u8]> {
+    query.payload().map_or(Cow::Borrowed(&[]), |p| p.to_bytes())
 }
 
 fn reply(query: &Query, bytes: Vec<u8>) {
