@@ -71,31 +71,7 @@ impl Default for ControllerConfig {
     }
 }
 
-/// The measured angles at one sample (rad): θ1 from the horizontal, θ2 of link 2
-/// relative to link 1 (ERRATA.md, "angles").
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Measurement {
-    /// θ1 (rad); upright is π/2.
-    pub theta1: f64,
-    /// θ2 (rad); upright is 0.
-    pub theta2: f64,
-}
-
-/// What the controller produces at one sample.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Sample {
-    /// Torque τ1 on joint 1, after the torque limit (N·m).
-    pub tau1: f64,
-    /// Flat output f_δ (6) from the measured angles (rad).
-    pub flat_output: f64,
-    /// Reference f*(t_k) (rad).
-    pub flat_reference: f64,
-    /// Tracking error e_f0 = f_δ − f* (21) (rad).
-    pub tracking_error: f64,
-    /// ẑ_1, the ESO's estimate of the total disturbance ψ (23), as used for τ_k
-    /// (rad/s⁴).
-    pub disturbance_estimate: f64,
-}
+pub use crate::interface::{Measurement, Sample};
 
 /// The controller's dynamic state: all that changes from sample to sample.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -12,6 +12,7 @@
 //! - [`control`]: the gains (40) and the control law (38);
 //! - [`trajectory`]: rest-to-rest reference schedules (Section V);
 //! - [`controller`]: the sampled controller that ties them together;
+//! - [`interface`]: the controller's parameters and signals, declared once;
 //! - [`discrete`]: the exact zero-order-hold discretisation offered as an option.
 //!
 //! ```
@@ -29,6 +30,7 @@ pub mod control;
 pub mod controller;
 pub mod cra;
 pub mod discrete;
+pub mod interface;
 pub mod linearization;
 pub mod observer;
 pub mod params;

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use plant::ExperimentConfig;
+use lockstep::ExperimentConfig;
 
 /// Reads a TOML file of [`ExperimentConfig`]'s tables. Unknown keys and values of
 /// the wrong type are errors that name the key and its line.

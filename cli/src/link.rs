@@ -2,9 +2,8 @@
 
 use std::path::PathBuf;
 
-use adrc::{Measurement, Sample};
 use clap::{Args, ValueEnum};
-use plant::{ControllerLink, ExperimentConfig, InProcess, LinkError};
+use lockstep::{ControllerLink, ExperimentConfig, InProcess};
 
 /// The ways the plant can reach the controller.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -34,19 +33,8 @@ pub struct LinkArgs {
     pub service: Box<crate::service_link::ServiceArgs>,
 }
 
-/// A controller link as the program uses it: it also reports on itself after a run
-/// (round-trip statistics and the like).
-pub trait Link: ControllerLink {
-    /// Lines of `(name, value)` for the summary; none by default.
-    fn report(&self) -> Vec<(String, String)> {
-        Vec::new()
-    }
-}
-
-impl Link for InProcess {}
-
 /// Opens the link to the controller chosen on the command line.
-pub fn open(args: &LinkArgs, config: &ExperimentConfig) -> Result<Box<dyn Link>, String> {
+pub fn open(args: &LinkArgs, config: &ExperimentConfig) -> Result<Box<dyn ControllerLink>, String> {
     match args.controller {
         ControllerKind::Inproc => {
             if let Some(path) = &args.fmu {
@@ -60,16 +48,11 @@ pub fn open(args: &LinkArgs, config: &ExperimentConfig) -> Result<Box<dyn Link>,
         }
         ControllerKind::Fmu => {
             let path = args.fmu.clone().unwrap_or_else(default_fmu);
-            Ok(Box::new(FmuLink::open(path, config)?))
+            let link = fmu_import::ControllerFmu::open(&path, config).map_err(|e| e.to_string())?;
+            Ok(Box::new(link))
         }
-        ControllerKind::Zenoh => Ok(Box::new(crate::service_link::ServiceLink::zenoh(
-            &args.service,
-            config,
-        )?)),
-        ControllerKind::Iceoryx2 => Ok(Box::new(crate::service_link::ServiceLink::iceoryx2(
-            &args.service,
-            config,
-        )?)),
+        ControllerKind::Zenoh => Ok(Box::new(crate::service_link::zenoh(&args.service, config)?)),
+        ControllerKind::Iceoryx2 => Ok(Box::new(crate::service_link::iceoryx2(&args.service, config)?)),
     }
 }
 
@@ -87,41 +70,5 @@ pub fn default_fmu() -> PathBuf {
     match beside_exe {
         Some(p) if p.exists() => p,
         _ => PathBuf::from("target").join(FILE),
-    }
-}
-
-/// The controller FMU as the plant's link, its parameters set from the
-/// configuration's `[controller]` and `[trajectory]`.
-struct FmuLink {
-    inner: fmi_host::ControllerFmu,
-    path: PathBuf,
-}
-
-impl FmuLink {
-    fn open(path: PathBuf, config: &ExperimentConfig) -> Result<Self, String> {
-        if !path.exists() {
-            return Err(format!(
-                "{}: no such FMU (build it with `cargo run -p fmu-package --release`, or give --fmu PATH)",
-                path.display()
-            ));
-        }
-        let fmu = fmi_host::Fmu::load(&path).map_err(|e| e.to_string())?;
-        let parameters =
-            fmu_models::controller::parameters(&config.controller, &config.schedule()).map_err(|e| e.0)?;
-        let inner = fmi_host::ControllerFmu::new(&fmu, &parameters, config.controller.sample_time)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-        Ok(Self { inner, path })
-    }
-}
-
-impl ControllerLink for FmuLink {
-    fn exchange(&mut self, k: u64, t: f64, m: Measurement) -> Result<Sample, LinkError> {
-        self.inner.exchange(k, t, m)
-    }
-}
-
-impl Link for FmuLink {
-    fn report(&self) -> Vec<(String, String)> {
-        vec![("FMU".into(), self.path.display().to_string())]
     }
 }

@@ -77,7 +77,7 @@ fn main() -> ExitCode {
 fn run(args: &RunArgs) -> Result<(), String> {
     let mut experiment = match &args.config {
         Some(path) => config::load(path)?,
-        None => plant::ExperimentConfig::default(),
+        None => lockstep::ExperimentConfig::default(),
     };
     if let Some(duration) = args.duration {
         experiment.experiment.duration = duration;
@@ -89,7 +89,7 @@ fn run(args: &RunArgs) -> Result<(), String> {
     experiment.validate().map_err(|e| e.to_string())?;
 
     let mut link = link::open(&args.link, &experiment)?;
-    let result = plant::run(&experiment, link.as_mut()).map_err(|e| e.to_string())?;
+    let result = lockstep::run(&experiment, link.as_mut()).map_err(|e| e.to_string())?;
 
     output::write_all(&args.out, &result, !args.no_plots)?;
     if args.json {

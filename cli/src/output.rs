@@ -5,7 +5,7 @@ use std::fs::{self, File};
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
-use plant::{Metrics, RunOutput};
+use lockstep::{Metrics, RunOutput};
 
 use crate::plots;
 

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use plant::{Trace, TraceRow};
+use lockstep::{Trace, TraceRow};
 
 /// One line of a panel.
 struct Series {

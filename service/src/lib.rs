@@ -13,6 +13,7 @@
 //! - [`session`]: the lockstep session of one instance;
 //! - [`zenoh_server`], [`iceoryx2_server`]: the servers;
 //! - [`client`]: the client library over both transports;
+//! - `link` (feature `lockstep`): a session as the plant's `lockstep::ControllerLink`;
 //! - [`stats`]: round-trip statistics;
 //! - [`pacing`]: waiting for the next slot of a loop paced at the sample rate.
 
@@ -20,6 +21,8 @@ pub mod client;
 pub mod iceoryx2_client;
 pub mod iceoryx2_server;
 pub mod iox;
+#[cfg(feature = "lockstep")]
+pub mod link;
 pub mod pacing;
 pub mod reset;
 pub mod session;

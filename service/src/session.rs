@@ -152,15 +152,7 @@ impl Instance {
         match session.controller.step(m) {
             Ok(s) => {
                 session.last_activity = now;
-                StepReply {
-                    seq,
-                    status: Status::Ok.code(),
-                    tau1: s.tau1,
-                    flat_output: s.flat_output,
-                    flat_reference: s.flat_reference,
-                    tracking_error: s.tracking_error,
-                    disturbance_estimate: s.disturbance_estimate,
-                }
+                StepReply::ok(seq, &s)
             }
             Err(StepError::NonFiniteMeasurement { .. }) | Err(StepError::NonFiniteReference { .. }) => {
                 StepReply::error(seq, Status::NonFiniteInput)

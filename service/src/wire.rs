@@ -7,6 +7,8 @@
 //! documented bytes. Over iceoryx2 the same structs travel zero-copy
 //! ([`ZeroCopySend`] with explicit type names).
 
+use adrc::interface::OUTPUT_COUNT;
+use adrc::Sample;
 use iceoryx2::prelude::ZeroCopySend;
 use serde::{Deserialize, Serialize};
 
@@ -84,6 +86,36 @@ impl StepRequest {
 }
 
 impl StepReply {
+    /// The success reply to `seq` carrying `sample`'s signals.
+    pub fn ok(seq: u64, sample: &Sample) -> Self {
+        let [tau1, flat_output, flat_reference, tracking_error, disturbance_estimate] = sample.to_array();
+        Self {
+            seq,
+            status: Status::Ok.code(),
+            tau1,
+            flat_output,
+            flat_reference,
+            tracking_error,
+            disturbance_estimate,
+        }
+    }
+
+    /// The signals of the reply, as the controller's [`Sample`].
+    pub fn sample(&self) -> Sample {
+        Sample::from_array(self.signals())
+    }
+
+    /// The signals in the order of `adrc::interface::OUTPUTS` (and of the wire).
+    pub fn signals(&self) -> [f64; OUTPUT_COUNT] {
+        [
+            self.tau1,
+            self.flat_output,
+            self.flat_reference,
+            self.tracking_error,
+            self.disturbance_estimate,
+        ]
+    }
+
     /// An error reply: τ = 0 and every signal 0.
     pub fn error(seq: u64, status: Status) -> Self {
         Self {
@@ -242,6 +274,35 @@ mod tests {
         ]);
         assert_eq!(r.encode().as_slice(), want.as_slice());
         assert_eq!(StepReply::decode(&want), Some(r));
+    }
+
+    #[test]
+    fn the_signals_are_the_interface_outputs_in_order() {
+        let values = [1.0, 2.0, 3.0, 4.0, 5.0];
+        let reply = StepReply::ok(9, &Sample::from_array(values));
+        let bytes = reply.encode();
+        for (i, v) in values.iter().enumerate() {
+            let at = 16 + 8 * i;
+            assert_eq!(
+                &bytes[at..at + 8],
+                &v.to_le_bytes(),
+                "{}",
+                adrc::interface::OUTPUTS[i].name
+            );
+        }
+        assert_eq!(reply.sample(), Sample::from_array(values));
+        // The field names, as serde sees them, are the interface's.
+        let json = serde_json::to_string(&reply).unwrap();
+        let mut at = 0;
+        for name in ["seq", "status"]
+            .into_iter()
+            .chain(adrc::interface::OUTPUTS.map(|s| s.name))
+        {
+            let found = json[at..]
+                .find(&format!("\"{name}\""))
+                .unwrap_or_else(|| panic!("{name} in {json}"));
+            at += found + name.len();
+        }
     }
 
     #[test]

@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use adrc::{ControllerConfig, Schedule};
 use common::{on_iceoryx2, Link, Server, Target};
-use plant::ExperimentConfig;
+use lockstep::ExperimentConfig;
 use service::{ResetParameters, ServiceClient};
 
 const TIMEOUT: Duration = Duration::from_secs(5);
@@ -18,7 +18,7 @@ fn short_experiment(seconds: f64) -> ExperimentConfig {
     config
 }
 
-fn assert_same_trace(a: &plant::Trace, b: &plant::Trace) {
+fn assert_same_trace(a: &lockstep::Trace, b: &lockstep::Trace) {
     assert_eq!(a.rows.len(), b.rows.len());
     for (x, y) in a.rows.iter().zip(&b.rows) {
         assert_eq!(format!("{x:?}"), format!("{y:?}"));
@@ -35,7 +35,7 @@ fn experiment_matches_inproc(target: Target) {
 /// spins on its requests.
 fn experiment_matches_inproc_polling(target: Target, seconds: f64, busy_poll: bool) {
     let config = short_experiment(seconds);
-    let inproc = plant::run(&config, &mut plant::InProcess(config.controller().unwrap())).unwrap();
+    let inproc = lockstep::run(&config, &mut lockstep::InProcess(config.controller().unwrap())).unwrap();
     let spin_server = busy_poll && matches!(target, Target::Iceoryx2(_));
     let server = Server::start(
         &target,
@@ -44,7 +44,7 @@ fn experiment_matches_inproc_polling(target: Target, seconds: f64, busy_poll: bo
     );
     let mut client = ServiceClient::new(target.transport_polling("rig", TIMEOUT, busy_poll).unwrap());
     client.reset(&ResetParameters::default()).unwrap();
-    let remote = plant::run(&config, &mut Link(client)).unwrap();
+    let remote = lockstep::run(&config, &mut Link(client)).unwrap();
     assert_same_trace(&inproc.trace, &remote.trace);
     let (status, rest) = server.terminate();
     assert!(status.success(), "{status:?}");

@@ -1,7 +1,8 @@
 //! Shared helpers of the cross-crate tests.
 
 use adrc::{sample_instant, Controller, Measurement};
-use plant::{disturbance, ExperimentConfig, Plant, TraceRow};
+use lockstep::{ExperimentConfig, TraceRow};
+use plant::{disturbance, Plant};
 
 /// The documented lockstep loop, written out from the public APIs alone: at each
 /// t_k the plant's angles go to the controller, its τ_k is held over [t_k, t_k+1).

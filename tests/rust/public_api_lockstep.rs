@@ -1,9 +1,9 @@
 //! The plant and the controller driven through their public APIs only.
 
 use integration_tests::lockstep_by_hand;
-use plant::{run, ExperimentConfig, InProcess};
+use lockstep::{run, ExperimentConfig, InProcess};
 
-/// A loop written from the documented semantics gives `plant::run`'s trace to the
+/// A loop written from the documented semantics gives `lockstep::run`'s trace to the
 /// bit, and the closed loop meets issue 2's stability checks.
 #[test]
 fn hand_written_lockstep_equals_the_experiment_runner() {

@@ -9,7 +9,7 @@ use std::sync::mpsc;
 use std::time::Duration;
 
 use adrc::Measurement;
-use plant::{ControllerLink, LinkError};
+use lockstep::{ControllerLink, LinkError};
 use service::client::{Iceoryx2Transport, ZenohTransport};
 use service::iox::Iceoryx2Options;
 use service::zenoh_config::ZenohOptions;

@@ -1,0 +1,294 @@
+//! The controller FMU through its C ABI gives the in-process controller's
+//! results to the bit: in the plant's experiment, two instances interleaved, two
+//! in parallel threads, with multi-sample steps, and across a state round trip.
+
+mod common;
+
+use std::f64::consts::FRAC_PI_2;
+
+use adrc::{sample_instant, Controller, ControllerConfig, Measurement, Schedule};
+use fmu_import::{ControllerFmu, Instance};
+use lockstep::{ExperimentConfig, InProcess};
+
+fn experiment(duration: f64) -> ExperimentConfig {
+    let mut c = ExperimentConfig::default();
+    c.experiment.duration = duration;
+    c
+}
+
+fn fmu_link(config: &ExperimentConfig) -> ControllerFmu {
+    let params = fmu_models::controller::parameters(&config.controller, &config.schedule()).unwrap();
+    ControllerFmu::new(&common::fmu(), &params, config.controller.sample_time).unwrap()
+}
+
+#[test]
+fn the_experiment_through_the_fmu_equals_the_in_process_run() {
+    let config = experiment(12.0);
+    let inproc = lockstep::run(&config, &mut InProcess(config.controller().unwrap())).unwrap();
+    let via_fmu = lockstep::run(&config, &mut fmu_link(&config)).unwrap();
+    assert_eq!(inproc.trace.rows.len(), via_fmu.trace.rows.len());
+    for (a, b) in inproc.trace.rows.iter().zip(&via_fmu.trace.rows) {
+        assert_eq!(
+            a.values().map(f64::to_bits),
+            b.values().map(f64::to_bits),
+            "at t = {}",
+            a.t
+        );
+    }
+}
+
+#[test]
+fn a_changed_configuration_reaches_the_fmu() {
+    let mut config = experiment(6.0);
+    config.controller.eso.alpha1 = 5.0;
+    config.controller.torque_limit = Some(0.05);
+    config.controller.discretisation = adrc::Discretisation::ZeroOrderHold;
+    let inproc = lockstep::run(&config, &mut InProcess(config.controller().unwrap())).unwrap();
+    let via_fmu = lockstep::run(&config, &mut fmu_link(&config)).unwrap();
+    assert_eq!(inproc.trace, via_fmu.trace);
+}
+
+/// Measurements that move the observers: a slow oscillation about upright.
+fn measurement(k: u64, phase: f64) -> Measurement {
+    let t = k as f64 * 1e-3;
+    Measurement {
+        theta1: FRAC_PI_2 + 0.05 * (2.0 * t + phase).sin(),
+        theta2: -0.03 * (3.0 * t + phase).cos(),
+    }
+}
+
+fn started(name: &str) -> (Instance, [u32; 2], u32) {
+    let fmu = common::fmu();
+    let mut c = fmu.instantiate(name, false).unwrap();
+    c.setup_experiment(0.0, None).unwrap();
+    c.enter_initialization_mode().unwrap();
+    c.exit_initialization_mode().unwrap();
+    let inputs = [fmu.real_vr("theta1").unwrap(), fmu.real_vr("theta2").unwrap()];
+    (c, inputs, fmu.real_vr("tau1").unwrap())
+}
+
+fn one_sample(c: &mut Instance, inputs: [u32; 2], tau1: u32, k: u64, m: Measurement) -> f64 {
+    c.set_real(&inputs, &[m.theta1, m.theta2]).unwrap();
+    let mut tau = [0.0];
+    c.get_real(&[tau1], &mut tau).unwrap();
+    c.do_step(sample_instant(k, 1e-3), 1e-3).unwrap();
+    tau[0]
+}
+
+fn reference(phase: f64, n: u64) -> Vec<u64> {
+    let config = ControllerConfig::default();
+    let mut ctrl = Controller::new(&config, Schedule::paper(&config.model.betas())).unwrap();
+    (0..n)
+        .map(|k| ctrl.step(measurement(k, phase)).unwrap().tau1.to_bits())
+        .collect()
+}
+
+#[test]
+fn two_instances_interleaved_give_the_results_of_separate_runs() {
+    let n = 5000;
+    let (mut a, ia, ta) = started("a");
+    let (mut b, ib, tb) = started("b");
+    let (mut out_a, mut out_b) = (Vec::new(), Vec::new());
+    for k in 0..n {
+        out_a.push(one_sample(&mut a, ia, ta, k, measurement(k, 0.0)).to_bits());
+        out_b.push(one_sample(&mut b, ib, tb, k, measurement(k, 1.0)).to_bits());
+    }
+    assert_eq!(out_a, reference(0.0, n));
+    assert_eq!(out_b, reference(1.0, n));
+    assert_ne!(out_a, out_b);
+}
+
+#[test]
+fn two_instances_in_parallel_threads_give_the_results_of_separate_runs() {
+    let n = 20000;
+    let run = move |phase: f64| {
+        std::thread::spawn(move || {
+            let (mut c, i, t) = started(&format!("thread{phase}"));
+            (0..n)
+                .map(|k| one_sample(&mut c, i, t, k, measurement(k, phase)).to_bits())
+                .collect::<Vec<_>>()
+        })
+    };
+    let (ha, hb) = (run(0.0), run(2.0));
+    let (a, b) = (ha.join().unwrap(), hb.join().unwrap());
+    assert_eq!(a, reference(0.0, n));
+    assert_eq!(b, reference(2.0, n));
+}
+
+#[test]
+fn a_step_of_n_samples_is_n_steps_with_the_inputs_held() {
+    let (mut one, i1, t1) = started("single");
+    let (mut many, i2, t2) = started("multi");
+    let m = measurement(0, 0.3);
+    for k in 0..10 {
+        one_sample(&mut one, i1, t1, k, m);
+    }
+    many.set_real(&i2, &[m.theta1, m.theta2]).unwrap();
+    many.do_step(0.0, 5e-3).unwrap();
+    many.do_step(5e-3, 5e-3 * (1.0 + 1e-12)).unwrap();
+    let (mut y1, mut y2) = ([0.0; 1], [0.0; 1]);
+    one.get_real(&[t1], &mut y1).unwrap();
+    many.get_real(&[t2], &mut y2).unwrap();
+    assert_eq!(y1[0].to_bits(), y2[0].to_bits());
+    let mut status = [0.0];
+    // fmi2LastSuccessfulTime is the controller's time.
+    let s = unsafe {
+        many.fmu().binding().fmi2GetRealStatus(
+            many.component(),
+            fmu_import::fmi2::fmi2StatusKind_fmi2LastSuccessfulTime,
+            status.as_mut_ptr(),
+        )
+    };
+    assert_eq!(s, fmu_import::fmi2::fmi2Status_fmi2OK);
+    assert_eq!(status[0], sample_instant(10, 1e-3));
+}
+
+#[test]
+fn a_serialized_state_round_trip_continues_to_the_bit() {
+    let (mut c, i, t) = started("state");
+    for k in 0..3000 {
+        one_sample(&mut c, i, t, k, measurement(k, 0.0));
+    }
+    let saved = c.get_state().unwrap();
+    let blob = c.serialize_state(&saved).unwrap();
+    c.free_state(saved).unwrap();
+    let straight: Vec<u64> = (3000..4000)
+        .map(|k| one_sample(&mut c, i, t, k, measurement(k, 0.0)).to_bits())
+        .collect();
+    let restored = c.deserialize_state(&blob).unwrap();
+    c.set_state(&restored).unwrap();
+    c.free_state(restored).unwrap();
+    let again: Vec<u64> = (3000..4000)
+        .map(|k| one_sample(&mut c, i, t, k, measurement(k, 0.0)).to_bits())
+        .collect();
+    assert_eq!(straight, again);
+    assert_eq!(&reference(0.0, 4000)[3000..], &straight[..]);
+
+    // The same blob in a fresh instance, still in state Instantiated.
+    let (mut other, i2, t2) = started("other");
+    let st = other.deserialize_state(&blob).unwrap();
+    other.set_state(&st).unwrap();
+    let in_other: Vec<u64> = (3000..4000)
+        .map(|k| one_sample(&mut other, i2, t2, k, measurement(k, 0.0)).to_bits())
+        .collect();
+    assert_eq!(in_other, straight);
+}
+
+#[test]
+fn reset_returns_to_the_start_values() {
+    let (mut c, i, t) = started("reset");
+    let first: Vec<u64> = (0..500)
+        .map(|k| one_sample(&mut c, i, t, k, measurement(k, 0.5)).to_bits())
+        .collect();
+    c.reset().unwrap();
+    c.setup_experiment(0.0, None).unwrap();
+    c.enter_initialization_mode().unwrap();
+    // The start values are back: theta1 = pi/2, theta2 = 0.
+    let mut y = [0.0; 2];
+    c.get_real(&i, &mut y).unwrap();
+    assert_eq!(y, [FRAC_PI_2, 0.0]);
+    c.exit_initialization_mode().unwrap();
+    let second: Vec<u64> = (0..500)
+        .map(|k| one_sample(&mut c, i, t, k, measurement(k, 0.5)).to_bits())
+        .collect();
+    assert_eq!(first, second);
+}
+
+#[test]
+fn reset_brings_back_the_start_values_of_parameters_and_inputs_too() {
+    let fmu = common::fmu();
+    let vr = |n: &str| fmu.real_vr(n).unwrap();
+    let mut c = fmu.instantiate("reset-parameters", false).unwrap();
+    c.setup_experiment(2.0, None).unwrap();
+    c.enter_initialization_mode().unwrap();
+    c.set_real(&[vr("omega_c"), vr("theta1")], &[5.0, 1.2]).unwrap();
+    c.set_integer(&[fmu.integer_vr("eso_extended_states").unwrap()], &[3])
+        .unwrap();
+    c.set_boolean(&[fmu.boolean_vr("external_reference").unwrap()], &[true])
+        .unwrap();
+    c.exit_initialization_mode().unwrap();
+    c.do_step(2.0, 5e-3).unwrap();
+    c.reset().unwrap();
+    c.setup_experiment(0.0, None).unwrap();
+    c.enter_initialization_mode().unwrap();
+    let (mut r, mut i, mut b) = ([0.0; 2], [0], [true]);
+    c.get_real(&[vr("omega_c"), vr("theta1")], &mut r).unwrap();
+    c.get_integer(&[fmu.integer_vr("eso_extended_states").unwrap()], &mut i)
+        .unwrap();
+    c.get_boolean(&[fmu.boolean_vr("external_reference").unwrap()], &mut b)
+        .unwrap();
+    let config = ControllerConfig::default();
+    assert_eq!(r, [config.control.omega_c, FRAC_PI_2]);
+    assert_eq!(i, [config.eso.extended_states as i32]);
+    assert_eq!(b, [false]);
+    c.exit_initialization_mode().unwrap();
+    // The start time is the new one, and the controller the default one.
+    let inputs = [vr("theta1"), vr("theta2")];
+    let got: Vec<u64> = (0..500)
+        .map(|k| one_sample(&mut c, inputs, vr("tau1"), k, measurement(k, 0.5)).to_bits())
+        .collect();
+    assert_eq!(got, reference(0.5, 500));
+}
+
+#[test]
+fn an_external_reference_is_used_when_switched_on() {
+    let fmu = common::fmu();
+    let mut c = fmu.instantiate("external", false).unwrap();
+    c.setup_experiment(0.0, None).unwrap();
+    c.enter_initialization_mode().unwrap();
+    c.set_boolean(&[fmu.boolean_vr("external_reference").unwrap()], &[true])
+        .unwrap();
+    c.exit_initialization_mode().unwrap();
+    let vr = |n: &str| fmu.real_vr(n).unwrap();
+    let config = ControllerConfig::default();
+    let mut ctrl = Controller::new(&config, Schedule::constant(0.0)).unwrap();
+    for k in 0..2000u64 {
+        let m = measurement(k, 0.0);
+        let (f, fdd) = (0.01 * (k as f64 * 1e-3).sin(), -0.01 * (k as f64 * 1e-3).sin());
+        c.set_real(
+            &[
+                vr("theta1"),
+                vr("theta2"),
+                vr("flat_reference_in"),
+                vr("flat_reference_ddot_in"),
+            ],
+            &[m.theta1, m.theta2, f, fdd],
+        )
+        .unwrap();
+        let mut y = [0.0; 2];
+        c.get_real(&[vr("tau1"), vr("flat_reference")], &mut y).unwrap();
+        let s = ctrl.step_with_reference(m, f, fdd).unwrap();
+        assert_eq!([y[0].to_bits(), y[1].to_bits()], [s.tau1.to_bits(), f.to_bits()]);
+        c.do_step(sample_instant(k, 1e-3), 1e-3).unwrap();
+    }
+}
+
+#[test]
+fn outputs_in_initialization_mode_use_the_parameters_set_so_far() {
+    let fmu = common::fmu();
+    let mut c = fmu.instantiate("init", false).unwrap();
+    c.setup_experiment(0.0, None).unwrap();
+    c.enter_initialization_mode().unwrap();
+    let vr = |n: &str| fmu.real_vr(n).unwrap();
+    c.set_real(&[vr("theta1"), vr("theta2"), vr("zeta_c")], &[1.6, -0.02, 1.2])
+        .unwrap();
+    let mut y = [0.0];
+    c.get_real(&[vr("tau1")], &mut y).unwrap();
+    let mut config = ControllerConfig::default();
+    config.control.zeta_c = 1.2;
+    let ctrl = Controller::new(&config, Schedule::paper(&config.model.betas())).unwrap();
+    let m = Measurement {
+        theta1: 1.6,
+        theta2: -0.02,
+    };
+    assert_eq!(y[0].to_bits(), ctrl.evaluate(m).unwrap().tau1.to_bits());
+    // A parameter set after that is taken into account at the next read.
+    c.set_real(&[vr("omega_c")], &[5.0]).unwrap();
+    c.get_real(&[vr("tau1")], &mut y).unwrap();
+    config.control.omega_c = 5.0;
+    let ctrl = Controller::new(&config, Schedule::paper(&config.model.betas())).unwrap();
+    assert_eq!(y[0].to_bits(), ctrl.evaluate(m).unwrap().tau1.to_bits());
+    c.exit_initialization_mode().unwrap();
+    c.get_real(&[vr("tau1")], &mut y).unwrap();
+    assert_eq!(y[0].to_bits(), ctrl.evaluate(m).unwrap().tau1.to_bits());
+}

@@ -1,0 +1,484 @@
+//! `PendubotADRC`: the flatness-based cascade-ESO ADRC of the `adrc` crate as an
+//! FMI 2.0 Co-Simulation model.
+//!
+//! Lockstep semantics (also in the FMU's documentation, [`SEMANTICS`]): at a
+//! communication point t_k the master sets `theta1`, `theta2`; fmi2GetReal(`tau1`)
+//! returns τ_k from the current estimates and those inputs
+//! ([`adrc::Controller::evaluate`]); fmi2DoStep(t_k, h) advances the observers
+//! with τ_k ([`adrc::Controller::step`]). A step h that is an integer multiple n
+//! of the sample period (within 1e-9 relative) runs n controller samples with the
+//! inputs held; any other h is fmi2Error. The controller's time is its sample
+//! index: t_k = startTime + [`adrc::sample_instant`](k, T_s).
+
+use std::f64::consts::FRAC_PI_2;
+
+use adrc::interface::{Setup, Signal, Value, MEASUREMENTS, OUTPUTS, OUTPUT_COUNT, PARAMETERS};
+use adrc::{
+    sample_instant, Controller, ControllerConfig, ControllerError, ControllerState, Measurement, Schedule,
+    StepError,
+};
+use fmu_export::{Model, ModelError, Unavailable, Values};
+use modeldesc::{Capabilities, DefaultExperiment, ModelDescription, Start, VarType, Variable};
+
+use crate::table::{self, VariableTable};
+use crate::units;
+
+pub use adrc::interface::{DISCRETISATIONS, MAX_SEGMENTS};
+
+/// Relative tolerance on the step size and the communication point (the one of the
+/// `fmu` plumbing).
+pub use fmu_export::TIME_TOLERANCE;
+
+/// Value references, as the variable table ([`description`]) hands them out:
+/// Reals, Integers and Booleans are numbered separately, each densely from 0, in
+/// the order of `adrc::interface` (the measurements, this FMU's own reference
+/// inputs, the outputs, then the parameters). The tests check them against the
+/// table.
+pub mod vr {
+    /// Input θ1.
+    pub const THETA1: u32 = 0;
+    /// Input θ2.
+    pub const THETA2: u32 = 1;
+    /// Input f* (with `external_reference`).
+    pub const FLAT_REFERENCE_IN: u32 = 2;
+    /// Input f̈* (with `external_reference`).
+    pub const FLAT_REFERENCE_DDOT_IN: u32 = 3;
+    /// The first output (τ1); the five outputs of `adrc::interface::OUTPUTS`
+    /// follow in order.
+    pub const TAU1: u32 = 4;
+    /// Output f_δ.
+    pub const FLAT_OUTPUT: u32 = 5;
+    /// Output f*.
+    pub const FLAT_REFERENCE: u32 = 6;
+    /// Output e_f0.
+    pub const TRACKING_ERROR: u32 = 7;
+    /// Output ẑ1.
+    pub const DISTURBANCE_ESTIMATE: u32 = 8;
+    /// Boolean: take f*, f̈* from the inputs.
+    pub const EXTERNAL_REFERENCE: u32 = 0;
+}
+
+/// The FMU's own inputs besides the measurements: an external reference.
+const REFERENCE_INPUTS: [Signal; 2] = [
+    Signal {
+        name: "flat_reference_in",
+        unit: "rad",
+        description: "Reference f* of the flat output, used when external_reference is true",
+    },
+    Signal {
+        name: "flat_reference_ddot_in",
+        unit: "rad/s2",
+        description: "Second derivative of f*, used when external_reference is true",
+    },
+];
+
+/// The inputs each output of `adrc::interface::OUTPUTS` depends on (direct
+/// feedthrough), in the same order.
+const OUTPUT_DEPENDENCIES: [&[&str]; OUTPUT_COUNT] = [
+    &["theta1", "theta2", "flat_reference_in", "flat_reference_ddot_in"],
+    &["theta1", "theta2"],
+    &["flat_reference_in"],
+    &["theta1", "theta2", "flat_reference_in"],
+    &[],
+];
+
+/// The documentation of the lockstep semantics (HTML), for
+/// documentation/index.html.
+pub const SEMANTICS: &str = r#"<h2>Lockstep semantics</h2>
+<p>The controller is sampled with period <code>sample_time</code> (1 ms). Its time is its sample
+index k: t<sub>k</sub> = startTime + k &middot; sample_time, computed as in the Rust core
+(<code>adrc::sample_instant</code>), so that every way of reaching the controller gives the same bits.</p>
+<ol>
+<li>At a communication point t<sub>k</sub> the master sets the inputs <code>theta1</code>, <code>theta2</code>
+(and, with <code>external_reference</code> true, <code>flat_reference_in</code>, <code>flat_reference_ddot_in</code>).</li>
+<li><code>fmi2GetReal(tau1)</code> then returns &tau;<sub>k</sub>, computed from the current estimates and those
+inputs (direct feedthrough); the other outputs belong to the same sample.</li>
+<li><code>fmi2DoStep(t<sub>k</sub>, h)</code> advances both observers with &tau;<sub>k</sub>. A step h that is an
+integer multiple n of <code>sample_time</code> (within 1e-9 relative) runs n controller samples with the
+inputs held; any other h is <code>fmi2Error</code> with a logged reason. So FMPy's default output interval
+(the default experiment's step size) works as it is.</li>
+</ol>
+<p>currentCommunicationPoint must equal the controller's t<sub>k</sub> within 1e-9 relative (at least
+1e-9 &middot; sample_time); otherwise <code>fmi2Error</code>. With a stopTime given to
+<code>fmi2SetupExperiment</code>, a step that would end past it (by more than 1e-9 relative) is
+<code>fmi2Error</code>, as FMI 2.0 requires. A non-finite input is refused: <code>fmi2GetReal</code> of an
+output depending on it and <code>fmi2DoStep</code> return <code>fmi2Error</code> with a message, and the state does not
+advance. Parameters take effect at <code>fmi2ExitInitializationMode</code>, where the controller is built; an
+invalid value is <code>fmi2Error</code> with a message naming the variable.</p>
+<p><code>torque_limit</code> = 0 means no limit. The schedule is f* = <code>schedule_initial</code> until the first of
+the <code>schedule_segments</code> rest-to-rest moves <code>segmentI_start</code>..<code>segmentI_end</code> to
+<code>segmentI_target</code> (times from startTime); the default is the paper's schedule for the default
+physical parameters.</p>
+"#;
+
+/// The variable table of `PendubotADRC`, derived from `adrc::interface` (its
+/// signals and parameters) and this FMU's own reference inputs. Start values
+/// come from the core's defaults (the paper's values).
+pub fn description() -> ModelDescription {
+    let setup = Setup::default();
+    let config = &setup.config;
+    let mut table = VariableTable::new();
+    let upright = Measurement {
+        theta1: FRAC_PI_2,
+        theta2: 0.0,
+    };
+    for (signal, start) in MEASUREMENTS.iter().zip(upright.to_array()) {
+        table.input(signal, start);
+    }
+    for signal in &REFERENCE_INPUTS {
+        table.input(signal, 0.0);
+    }
+    for (signal, depends_on) in OUTPUTS.iter().zip(OUTPUT_DEPENDENCIES) {
+        table.output(signal, depends_on);
+    }
+    table.parameters(&PARAMETERS, &setup);
+    table.push(VarType::Boolean, |vr| {
+        Variable::parameter("external_reference", vr, Start::Boolean(false))
+            .describe("Take f* and its second derivative from the inputs instead of the schedule")
+    });
+    let variables = table.into_variables();
+
+    ModelDescription {
+        model_name: "PendubotADRC",
+        model_identifier: "PendubotADRC",
+        description:
+            "Flatness-based cascade-ESO ADRC for the Pendubot (Ramirez-Neria et al., IEEE Access 2021)",
+        units: vec![
+            units::RAD,
+            units::RAD_PER_S,
+            units::RAD_PER_S2,
+            units::RAD_PER_S4,
+            units::N_M,
+            units::S,
+            units::KG,
+            units::M,
+            units::KG_M2,
+            units::M_PER_S2,
+        ],
+        log_categories: fmu_export::LOG_CATEGORIES.to_vec(),
+        default_experiment: DefaultExperiment {
+            start_time: 0.0,
+            stop_time: 50.0,
+            step_size: config.sample_time,
+        },
+        capabilities: Capabilities {
+            can_get_and_set_fmu_state: true,
+            can_serialize_fmu_state: true,
+            can_handle_variable_communication_step_size: true,
+        },
+        variables,
+        documentation: format!("{SEMANTICS}{}", fmu_export::state::error_state_documentation()),
+    }
+}
+
+/// The FMU variable a core configuration key belongs to (e.g.
+/// `controller.eso.T` → `eso_T`, `trajectory.segments[1].end` → `segment2_end`).
+pub fn variable_for_key(key: &str) -> &str {
+    table::variable_for_key(&PARAMETERS, key)
+}
+
+/// The controller's configuration and schedule from the parameter values, and
+/// whether the reference comes from the inputs.
+pub fn config_from(values: &Values) -> Result<(ControllerConfig, Schedule, bool), ModelError> {
+    let md = description();
+    let setup = table::config_from(&PARAMETERS, &md, values)?;
+    let external = values.boolean[vr::EXTERNAL_REFERENCE as usize];
+    Ok((setup.config, setup.schedule, external))
+}
+
+/// The parameter values, by variable name, that make the FMU's controller the one
+/// of `config` and `schedule` (the inverse of [`config_from`]).
+pub fn parameters(
+    config: &ControllerConfig,
+    schedule: &Schedule,
+) -> Result<Vec<(&'static str, Value)>, ModelError> {
+    let setup = Setup {
+        config: config.clone(),
+        schedule: schedule.clone(),
+    };
+    let mut values: Vec<_> = adrc::interface::parameter_values(&setup)
+        .map_err(|e| table::named(&PARAMETERS, &e))?
+        .into_iter()
+        .map(|(p, v)| (p.name, v))
+        .collect();
+    values.push(("external_reference", Value::Boolean(false)));
+    Ok(values)
+}
+
+fn build_error(e: ControllerError) -> ModelError {
+    match e {
+        ControllerError::Config(c) => table::named(&PARAMETERS, &c),
+        ControllerError::Model(m) => ModelError(format!("parameters m1..g: {m}")),
+    }
+}
+
+fn step_error(e: StepError) -> ModelError {
+    ModelError(match e {
+        StepError::NonFiniteMeasurement { name, value } => {
+            format!(
+                "input `{name}` is not finite ({value}): no torque is computed, the state does not advance"
+            )
+        }
+        StepError::NonFiniteReference { name, value } => format!(
+            "input `{name}_in` is not finite ({value}): no torque is computed, the state does not advance"
+        ),
+        other => other.to_string(),
+    })
+}
+
+/// The built controller and what it needs from the FMI side.
+#[derive(Debug, Clone)]
+struct Running {
+    controller: Controller,
+    external_reference: bool,
+    start_time: f64,
+}
+
+/// The `PendubotADRC` model: nothing until initialised, then an
+/// [`adrc::Controller`].
+#[derive(Debug, Default)]
+pub struct AdrcModel {
+    running: Option<Running>,
+}
+
+impl AdrcModel {
+    fn running(&self) -> Result<&Running, ModelError> {
+        self.running
+            .as_ref()
+            .ok_or_else(|| ModelError("the controller is not built".into()))
+    }
+}
+
+#[inline]
+fn inputs(values: &Values) -> (Measurement, f64, f64) {
+    let r = &values.real;
+    (
+        Measurement {
+            theta1: r[vr::THETA1 as usize],
+            theta2: r[vr::THETA2 as usize],
+        },
+        r[vr::FLAT_REFERENCE_IN as usize],
+        r[vr::FLAT_REFERENCE_DDOT_IN as usize],
+    )
+}
+
+impl Model for AdrcModel {
+    type State = Option<ControllerState>;
+    const STATE_VERSION: u32 = 1;
+
+    fn description() -> ModelDescription {
+        description()
+    }
+
+    fn new() -> Self {
+        Self::default()
+    }
+
+    fn initialize(&mut self, values: &Values, start_time: f64) -> Result<(), ModelError> {
+        let (config, schedule, external_reference) = config_from(values)?;
+        let controller = Controller::new(&config, schedule).map_err(build_error)?;
+        self.running = Some(Running {
+            controller,
+            external_reference,
+            start_time,
+        });
+        Ok(())
+    }
+
+    #[inline]
+    fn calculate_outputs(&mut self, values: &mut Values) -> Result<(), Unavailable> {
+        const DEPENDENT: [u32; 4] = [vr::TAU1, vr::FLAT_OUTPUT, vr::FLAT_REFERENCE, vr::TRACKING_ERROR];
+        let run = self.running().map_err(|e| Unavailable {
+            message: e.0,
+            outputs: [&DEPENDENT[..], &[vr::DISTURBANCE_ESTIMATE]].concat(),
+        })?;
+        let (m, f_ref, f_ref_ddot) = inputs(values);
+        let result = if run.external_reference {
+            run.controller.evaluate_with_reference(m, f_ref, f_ref_ddot)
+        } else {
+            run.controller.evaluate(m)
+        };
+        let r = &mut values.real;
+        let sample = match result {
+            Ok(sample) => sample,
+            Err(e) => {
+                // ẑ1 is the state's, whatever the inputs; the others are not given.
+                r[vr::DISTURBANCE_ESTIMATE as usize] = run.controller.state().eso[2];
+                for v in DEPENDENT {
+                    r[v as usize] = f64::NAN;
+                }
+                return Err(Unavailable {
+                    message: step_error(e).0,
+                    outputs: DEPENDENT.to_vec(),
+                });
+            }
+        };
+        let first = vr::TAU1 as usize;
+        r[first..first + OUTPUT_COUNT].copy_from_slice(&sample.to_array());
+        Ok(())
+    }
+
+    #[inline]
+    fn do_step(&mut self, values: &Values, t: f64, h: f64) -> Result<(), ModelError> {
+        let run = self
+            .running
+            .as_mut()
+            .ok_or_else(|| ModelError("the controller is not built".into()))?;
+        let ts = run.controller.config().sample_time;
+        let k = run.controller.sample_index();
+        let expected = run.start_time + sample_instant(k, ts);
+        if (t - expected).abs().is_nan() || (t - expected).abs() > TIME_TOLERANCE * expected.abs().max(ts) {
+            return Err(ModelError(format!(
+                "currentCommunicationPoint {t} is not the controller's time t_k = {expected} s (sample k = {k})"
+            )));
+        }
+        let n = (h / ts).round();
+        if !(h.is_finite() && n >= 1.0 && (h - n * ts).abs() <= TIME_TOLERANCE * h) {
+            return Err(ModelError(format!(
+                "communicationStepSize {h} is not a positive integer multiple of the sample period {ts} s"
+            )));
+        }
+        let (m, f_ref, f_ref_ddot) = inputs(values);
+        let saved = *run.controller.state();
+        for _ in 0..n as u64 {
+            let result = if run.external_reference {
+                run.controller.step_with_reference(m, f_ref, f_ref_ddot)
+            } else {
+                run.controller.step(m)
+            };
+            if let Err(e) = result {
+                run.controller.set_state(saved).expect("a state it had");
+                return Err(step_error(e));
+            }
+        }
+        Ok(())
+    }
+
+    fn time(&self) -> f64 {
+        self.running
+            .as_ref()
+            .map_or(0.0, |r| r.start_time + r.controller.time())
+    }
+
+    fn save(&self) -> Self::State {
+        self.running.as_ref().map(|r| *r.controller.state())
+    }
+
+    fn restore(&mut self, _values: &Values, state: &Self::State) -> Result<(), ModelError> {
+        match (self.running.as_mut(), state) {
+            (Some(run), Some(s)) => run
+                .controller
+                .set_state(*s)
+                .map_err(|e| ModelError(format!("the FMU state is not one of this controller: {e}"))),
+            (None, None) => Ok(()),
+            _ => Err(ModelError(
+                "the FMU state does not match whether the controller is built".into(),
+            )),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use adrc::Discretisation;
+
+    #[test]
+    fn the_table_is_consistent() {
+        let md = description();
+        md.check().unwrap();
+        // The value references users have: unchanged by deriving them.
+        for (name, vr) in [
+            ("theta1", vr::THETA1),
+            ("flat_reference_ddot_in", vr::FLAT_REFERENCE_DDOT_IN),
+            ("tau1", vr::TAU1),
+            ("disturbance_estimate", vr::DISTURBANCE_ESTIMATE),
+            ("m1", 9),
+            ("g", 17),
+            ("sample_time", 18),
+            ("torque_limit", 26),
+            ("schedule_initial", 27),
+            ("segment1_start", 28),
+            ("segment8_target", 51),
+            ("eso_extended_states", 0),
+            ("discretisation", 2),
+            ("external_reference", vr::EXTERNAL_REFERENCE),
+        ] {
+            assert_eq!(md.by_name(name).unwrap().value_reference, vr, "{name}");
+        }
+        for (i, signal) in OUTPUTS.iter().enumerate() {
+            assert_eq!(
+                md.by_name(signal.name).unwrap().value_reference,
+                vr::TAU1 + i as u32
+            );
+        }
+    }
+
+    #[test]
+    fn the_discretisation_is_documented_from_its_list() {
+        let listed = DISCRETISATIONS
+            .iter()
+            .enumerate()
+            .map(|(i, (_, text))| format!("{i} = {text}"))
+            .collect::<Vec<_>>()
+            .join("; ");
+        let md = description();
+        assert_eq!(
+            md.by_name("discretisation").unwrap().description,
+            format!("Discretisation of the observers: {listed}")
+        );
+    }
+
+    #[test]
+    fn start_values_give_the_default_controller() {
+        let md = description();
+        let values = Values::start(&md);
+        let (config, schedule, external) = config_from(&values).unwrap();
+        assert_eq!(config, ControllerConfig::default());
+        assert_eq!(schedule, Schedule::paper(&config.model.betas()));
+        assert!(!external);
+    }
+
+    #[test]
+    fn parameters_are_the_inverse_of_config_from() {
+        let mut config = ControllerConfig::default();
+        config.eso.alpha1 = 5.0;
+        config.torque_limit = Some(0.7);
+        config.model.m2 = 0.2;
+        config.discretisation = Discretisation::ZeroOrderHold;
+        let schedule = Schedule::constant(0.1);
+        let md = description();
+        let mut values = Values::start(&md);
+        for (name, value) in parameters(&config, &schedule).unwrap() {
+            let v = md.by_name(name).unwrap();
+            let i = v.value_reference as usize;
+            match value {
+                Value::Real(x) => values.real[i] = x,
+                Value::Integer(x) => values.integer[i] = x,
+                Value::Boolean(x) => values.boolean[i] = x,
+            }
+        }
+        assert_eq!(config_from(&values).unwrap(), (config, schedule, false));
+    }
+
+    #[test]
+    fn core_keys_map_to_variables() {
+        for (key, name) in [
+            ("controller.model.m1", "m1"),
+            ("controller.model.I2", "I2"),
+            ("controller.eso.T", "eso_T"),
+            ("controller.eso.alpha1", "eso_alpha1"),
+            ("controller.eso.extended_states", "eso_extended_states"),
+            ("controller.eso.order", "eso_extended_states"),
+            ("controller.luenberger.omega_o", "omega_o"),
+            ("controller.control.zeta_c", "zeta_c"),
+            ("controller.sample_time", "sample_time"),
+            ("controller.torque_limit", "torque_limit"),
+            ("trajectory.initial", "schedule_initial"),
+            ("trajectory.segments[1].end", "segment2_end"),
+        ] {
+            assert_eq!(variable_for_key(key), name);
+            assert!(description().by_name(name).is_some(), "{name}");
+        }
+    }
+}

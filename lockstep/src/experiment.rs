@@ -1,0 +1,206 @@
+//! The paper's experiment (Section V, ERRATA.md): the bundled plant drives a
+//! controller in lockstep, one sample at a time.
+
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use adrc::{
+    sample_instant, ConfigError, Controller, ControllerConfig, ControllerError, Measurement, Sample, Schedule,
+};
+
+use plant::disturbance::{self, paper_pulses, Pulse};
+use plant::sensor::{SensorConfig, Sensors};
+use plant::{Plant, PlantConfig};
+
+use crate::trace::{Metrics, Trace, TraceRow};
+
+/// The paper's disturbance onset (s); `max_abs_tracking_error_before_disturbance`
+/// uses it when the experiment has no pulses.
+pub const PAPER_DISTURBANCE_ONSET: f64 = 22.0;
+
+/// Length and disturbances of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// Simulated time (s).
+    pub duration: f64,
+    /// Torque pulses on joint 2.
+    pub disturbances: Vec<Pulse>,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self {
+            duration: 50.0,
+            disturbances: paper_pulses(),
+        }
+    }
+}
+
+/// Everything an experiment is made of: the `--config` TOML file has these tables.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExperimentConfig {
+    /// `[plant]`: the bundled Pendubot.
+    pub plant: PlantConfig,
+    /// `[sensor]`: encoders and noise.
+    pub sensor: SensorConfig,
+    /// `[controller]`: the ADRC.
+    pub controller: ControllerConfig,
+    /// `[trajectory]`: the reference schedule; absent, the paper's schedule for the
+    /// controller's model.
+    pub trajectory: Option<Schedule>,
+    /// `[experiment]`: duration and disturbances.
+    pub experiment: RunConfig,
+}
+
+impl ExperimentConfig {
+    /// The reference schedule in force.
+    pub fn schedule(&self) -> Schedule {
+        self.trajectory
+            .clone()
+            .unwrap_or_else(|| Schedule::paper(&self.controller.model.betas()))
+    }
+
+    /// Number of samples: duration / sample time, rounded.
+    pub fn steps(&self) -> u64 {
+        (self.experiment.duration / self.controller.sample_time).round() as u64
+    }
+
+    /// Onset of the first disturbance (or the paper's 22 s when there is none).
+    pub fn disturbance_onset(&self) -> f64 {
+        self.experiment
+            .disturbances
+            .iter()
+            .map(|p| p.start)
+            .fold(None, |m: Option<f64>, s| Some(m.map_or(s, |m| m.min(s))))
+            .unwrap_or(PAPER_DISTURBANCE_ONSET)
+    }
+
+    /// Checks everything, building the controller once to check its part; the error
+    /// names the first bad key.
+    pub fn validate(&self) -> Result<(), ControllerError> {
+        self.plant.validate("plant")?;
+        self.sensor.validate("sensor")?;
+        let d = self.experiment.duration;
+        if !(d.is_finite() && d > 0.0) {
+            return Err(ConfigError::new("experiment.duration", "must be positive and finite", d).into());
+        }
+        disturbance::validate(&self.experiment.disturbances, "experiment.disturbances")?;
+        Controller::new(&self.controller, self.schedule())?;
+        Ok(())
+    }
+
+    /// The in-process controller of this configuration.
+    pub fn controller(&self) -> Result<Controller, ControllerError> {
+        Controller::new(&self.controller, self.schedule())
+    }
+}
+
+/// An error of the controller link: the plant cannot go on.
+pub type LinkError = Box<dyn std::error::Error + Send + Sync>;
+
+/// How the plant reaches a controller, in lockstep: the plant sends the
+/// measurement of sample k and waits for the answer of sample k.
+pub trait ControllerLink {
+    /// Exchanges sample `k` at time `t` (= k · sample time).
+    fn exchange(&mut self, k: u64, t: f64, measurement: Measurement) -> Result<Sample, LinkError>;
+
+    /// What the link reports on itself after a run, as `(name, value)` lines for
+    /// the summary (round-trip statistics, the FMU loaded, ...); none by default.
+    fn report(&self) -> Vec<(String, String)> {
+        Vec::new()
+    }
+}
+
+/// The controller in this process.
+#[derive(Debug, Clone)]
+pub struct InProcess(pub Controller);
+
+impl ControllerLink for InProcess {
+    fn exchange(&mut self, k: u64, _t: f64, measurement: Measurement) -> Result<Sample, LinkError> {
+        if k != self.0.sample_index() {
+            return Err(format!(
+                "sample {k} out of sequence: the controller is at {}",
+                self.0.sample_index()
+            )
+            .into());
+        }
+        Ok(self.0.step(measurement)?)
+    }
+}
+
+/// Why a run stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The configuration is invalid.
+    #[error(transparent)]
+    Config(#[from] ControllerError),
+    /// The controller link failed at sample `k`.
+    #[error("controller link failed at sample {k} (t = {t} s): {source}")]
+    Link {
+        /// The sample.
+        k: u64,
+        /// Its time.
+        t: f64,
+        /// The link's error.
+        source: LinkError,
+    },
+    /// The plant's state became non-finite.
+    #[error("the plant's state is not finite at sample {k}")]
+    NonFinitePlant {
+        /// The sample.
+        k: u64,
+    },
+}
+
+/// The result of a run.
+#[derive(Debug, Clone)]
+pub struct RunOutput {
+    /// One row per sample.
+    pub trace: Trace,
+    /// The summary.
+    pub metrics: Metrics,
+}
+
+/// Runs the experiment with `link` as the controller.
+pub fn run(config: &ExperimentConfig, link: &mut dyn ControllerLink) -> Result<RunOutput, RunError> {
+    config.validate()?;
+    let mut plant = Plant::new(config.plant).map_err(ControllerError::from)?;
+    let mut sensors = Sensors::new(config.sensor, plant.angles());
+    let ts = config.controller.sample_time;
+    let steps = config.steps();
+    let pulses = &config.experiment.disturbances;
+    let mut rows = Vec::with_capacity(steps as usize);
+
+    let started = Instant::now();
+    for k in 0..steps {
+        let t = sample_instant(k, ts);
+        let measurement = sensors.measure(plant.angles());
+        let sample = link
+            .exchange(k, t, measurement)
+            .map_err(|source| RunError::Link { k, t, source })?;
+        let x = *plant.state();
+        rows.push(TraceRow {
+            t,
+            theta1: measurement.theta1,
+            theta2: measurement.theta2,
+            omega1: x[2],
+            omega2: x[3],
+            tau1: sample.tau1,
+            flat_output: sample.flat_output,
+            flat_reference: sample.flat_reference,
+            tracking_error: sample.tracking_error,
+            disturbance_estimate: sample.disturbance_estimate,
+        });
+        plant.advance(sample.tau1, disturbance::torque_at(pulses, t), ts);
+        if !plant.state().iter().all(|v| v.is_finite()) {
+            return Err(RunError::NonFinitePlant { k });
+        }
+    }
+    let wall_time_s = started.elapsed().as_secs_f64();
+    let trace = Trace { rows };
+    let metrics = Metrics::from_trace(&trace, config.disturbance_onset(), wall_time_s);
+    Ok(RunOutput { trace, metrics })
+}

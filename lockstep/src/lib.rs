@@ -1,0 +1,23 @@
+//! # lockstep — the seam between a plant and a controller
+//!
+//! Every way of reaching the controller (in process, the controller FMU, the
+//! service over zenoh or iceoryx2) is a [`ControllerLink`]; the bundled plant
+//! drives any of them with the same loop, [`run`], one sample at a time, as
+//! double_pendulum's controller seam lets its simulator, hardware loop and
+//! benchmark treat every controller alike.
+//!
+//! - [`experiment`]: [`ControllerLink`], [`InProcess`], the loop and
+//!   [`ExperimentConfig`] (the `--config` TOML file);
+//! - [`trace`]: `trace.csv` and `metrics.json`.
+//!
+//! The adapters live beside what they adapt: the FMU link in the importer
+//! (`fmu-import`), the service link in the service's client library.
+
+pub mod experiment;
+pub mod trace;
+
+pub use experiment::{
+    run, ControllerLink, ExperimentConfig, InProcess, LinkError, RunConfig, RunError, RunOutput,
+    PAPER_DISTURBANCE_ONSET,
+};
+pub use trace::{Metrics, Trace, TraceRow, TRACE_COLUMNS};

@@ -1,0 +1,255 @@
+//! The plant's interface, declared once, with the types of `adrc::interface`:
+//! the signals of the plant FMU and every parameter of [`PlantConfig`] (the
+//! `[plant]` table of `--config`, the plant FMU's parameters).
+
+use adrc::interface::{Kind, Parameter, Range, Signal, Value};
+use adrc::ConfigError;
+
+use crate::plant::{PlantConfig, MAX_SUBSTEPS};
+
+/// The plant's inputs: the torques held over a step.
+pub const INPUTS: [Signal; 2] = [
+    Signal {
+        name: "tau1",
+        unit: "N.m",
+        description: "Torque on joint 1, held over the step",
+    },
+    Signal {
+        name: "tau2_disturbance",
+        unit: "N.m",
+        description: "Disturbance torque on joint 2 (the pushes on link 2), held over the step",
+    },
+];
+
+/// The plant's outputs: the state [θ1, θ2, θ̇1, θ̇2] and the energy.
+pub const OUTPUTS: [Signal; 5] = [
+    Signal {
+        name: "theta1",
+        unit: "rad",
+        description: "Angle of link 1 from the horizontal",
+    },
+    Signal {
+        name: "theta2",
+        unit: "rad",
+        description: "Angle of link 2 relative to link 1",
+    },
+    Signal {
+        name: "omega1",
+        unit: "rad/s",
+        description: "Rate of theta1",
+    },
+    Signal {
+        name: "omega2",
+        unit: "rad/s",
+        description: "Rate of theta2",
+    },
+    Signal {
+        name: "energy",
+        unit: "J",
+        description: "Total energy: kinetic plus potential",
+    },
+];
+
+fn real(v: Value) -> f64 {
+    v.real().unwrap_or(f64::NAN)
+}
+
+/// A Real row of [`PlantConfig`] at `c.$place`.
+macro_rules! row {
+    ($key:literal, $name:literal, $unit:literal, $range:ident, $text:literal, |$c:ident| $place:expr) => {
+        Parameter::<PlantConfig> {
+            key: $key,
+            aliases: &[],
+            name: $name,
+            kind: Kind::Real,
+            unit: Some($unit),
+            range: Range::$range,
+            description: $text,
+            get: |$c: &PlantConfig| Value::Real($place),
+            set: |$c: &mut PlantConfig, v| {
+                $place = real(v);
+                Ok(())
+            },
+        }
+    };
+}
+
+const PHYSICAL: [Parameter<PlantConfig>; 9] =
+    adrc::physical_parameter_rows!(PlantConfig, "plant.params", "", |c| c.params);
+
+const OWN: [Parameter<PlantConfig>; 11] = [
+    row!(
+        "plant.friction.viscous[0]",
+        "viscous1",
+        "N.m.s/rad",
+        NonNegative,
+        "Viscous friction of joint 1",
+        |c| c.friction.viscous[0]
+    ),
+    row!(
+        "plant.friction.viscous[1]",
+        "viscous2",
+        "N.m.s/rad",
+        NonNegative,
+        "Viscous friction of joint 2",
+        |c| c.friction.viscous[1]
+    ),
+    row!(
+        "plant.friction.coulomb[0]",
+        "coulomb1",
+        "N.m",
+        NonNegative,
+        "Coulomb friction of joint 1",
+        |c| c.friction.coulomb[0]
+    ),
+    row!(
+        "plant.friction.coulomb[1]",
+        "coulomb2",
+        "N.m",
+        NonNegative,
+        "Coulomb friction of joint 2",
+        |c| c.friction.coulomb[1]
+    ),
+    row!(
+        "plant.friction.coulomb_velocity",
+        "coulomb_velocity",
+        "rad/s",
+        Positive,
+        "Rate over which the Coulomb term is smoothed (tanh)",
+        |c| c.friction.coulomb_velocity
+    ),
+    Parameter {
+        key: "plant.torque_limit",
+        aliases: &[],
+        name: "torque_limit",
+        kind: Kind::Real,
+        unit: Some("N.m"),
+        range: Range::NonNegative,
+        description: "Actuator saturation |tau1| <= torque_limit; 0: none",
+        get: |c| Value::Real(c.torque_limit.unwrap_or(0.0)),
+        set: |c, v| {
+            let limit = real(v);
+            if !(limit.is_finite() && limit >= 0.0) {
+                return Err(ConfigError::new(
+                    "plant.torque_limit",
+                    "must be finite and not negative (0: none)",
+                    limit,
+                ));
+            }
+            c.torque_limit = (limit > 0.0).then_some(limit);
+            Ok(())
+        },
+    },
+    row!(
+        "plant.initial_state[0]",
+        "theta1_initial",
+        "rad",
+        Finite,
+        "Initial theta1 (upright: pi/2)",
+        |c| c.initial_state[0]
+    ),
+    row!(
+        "plant.initial_state[1]",
+        "theta2_initial",
+        "rad",
+        Finite,
+        "Initial theta2 (upright: 0)",
+        |c| c.initial_state[1]
+    ),
+    row!(
+        "plant.initial_state[2]",
+        "omega1_initial",
+        "rad/s",
+        Finite,
+        "Initial rate of theta1",
+        |c| c.initial_state[2]
+    ),
+    row!(
+        "plant.initial_state[3]",
+        "omega2_initial",
+        "rad/s",
+        Finite,
+        "Initial rate of theta2",
+        |c| c.initial_state[3]
+    ),
+    Parameter {
+        key: "plant.substeps",
+        aliases: &[],
+        name: "substeps",
+        kind: Kind::Integer,
+        unit: None,
+        range: Range::Integers {
+            min: 1,
+            max: MAX_SUBSTEPS as i32,
+        },
+        description: "RK4 sub-steps per communication step, 1 to 1000",
+        get: |c| Value::Integer(c.substeps as i32),
+        set: |c, v| {
+            let n = v.integer().unwrap_or(i32::MIN);
+            c.substeps = u32::try_from(n).map_err(|_| {
+                ConfigError::new(
+                    "plant.substeps",
+                    "must be from 1 to 1000 (plant::MAX_SUBSTEPS)",
+                    n as f64,
+                )
+            })?;
+            Ok(())
+        },
+    },
+];
+
+/// The number of parameters in [`PARAMETERS`].
+pub const PARAMETER_COUNT: usize = PHYSICAL.len() + OWN.len();
+
+/// Every parameter of the plant, in the order of the plant FMU's value
+/// references (Reals, then Integers).
+pub static PARAMETERS: [Parameter<PlantConfig>; PARAMETER_COUNT] = {
+    let mut out = [PHYSICAL[0]; PARAMETER_COUNT];
+    let mut i = 0;
+    while i < PARAMETER_COUNT {
+        out[i] = if i < PHYSICAL.len() {
+            PHYSICAL[i]
+        } else {
+            OWN[i - PHYSICAL.len()]
+        };
+        i += 1;
+    }
+    out
+};
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_round_trip_and_lie_in_their_ranges() {
+        let c = PlantConfig::default();
+        let back = adrc::interface::from_values(&PARAMETERS, |p| (p.get)(&c)).unwrap();
+        assert_eq!(back, c);
+        for p in &PARAMETERS {
+            assert!(p.range.contains((p.get)(&c)), "{}", p.name);
+        }
+    }
+
+    #[test]
+    fn the_checks_name_a_row() {
+        let mut c = PlantConfig::default();
+        c.friction.viscous[1] = -1.0;
+        let e = c.validate("plant").unwrap_err();
+        assert_eq!(
+            adrc::interface::parameter_for_key(&PARAMETERS, &e.key)
+                .unwrap()
+                .name,
+            "viscous2"
+        );
+        let mut c = PlantConfig::default();
+        c.initial_state[2] = f64::NAN;
+        let e = c.validate("plant").unwrap_err();
+        assert_eq!(
+            adrc::interface::parameter_for_key(&PARAMETERS, &e.key)
+                .unwrap()
+                .name,
+            "omega1_initial"
+        );
+    }
+}
