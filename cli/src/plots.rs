@@ -37,12 +37,12 @@ fn figures() -> Vec<(&'static str, &'static str, Vec<Panel>)> {
                         Series {
                             label: "f* (reference)",
                             color: ORANGE,
-                            value: |r| r.flat_reference,
+                            value: |r| r.sample.flat_reference,
                         },
                         Series {
                             label: "f_δ",
                             color: BLUE,
-                            value: |r| r.flat_output,
+                            value: |r| r.sample.flat_output,
                         },
                     ],
                 },
@@ -51,7 +51,7 @@ fn figures() -> Vec<(&'static str, &'static str, Vec<Panel>)> {
                     series: vec![Series {
                         label: "tracking error",
                         color: RED,
-                        value: |r| r.tracking_error,
+                        value: |r| r.sample.tracking_error,
                     }],
                 },
             ],
@@ -65,7 +65,7 @@ fn figures() -> Vec<(&'static str, &'static str, Vec<Panel>)> {
                     series: vec![Series {
                         label: "θ1",
                         color: BLUE,
-                        value: |r| r.theta1,
+                        value: |r| r.measured.theta1,
                     }],
                 },
                 Panel {
@@ -73,7 +73,7 @@ fn figures() -> Vec<(&'static str, &'static str, Vec<Panel>)> {
                     series: vec![Series {
                         label: "θ2",
                         color: GREEN,
-                        value: |r| r.theta2,
+                        value: |r| r.measured.theta2,
                     }],
                 },
             ],
@@ -87,7 +87,7 @@ fn figures() -> Vec<(&'static str, &'static str, Vec<Panel>)> {
                     series: vec![Series {
                         label: "τ1",
                         color: BLUE,
-                        value: |r| r.tau1,
+                        value: |r| r.sample.tau1,
                     }],
                 },
                 Panel {
@@ -95,7 +95,7 @@ fn figures() -> Vec<(&'static str, &'static str, Vec<Panel>)> {
                     series: vec![Series {
                         label: "ẑ1 (total disturbance estimate)",
                         color: RED,
-                        value: |r| r.disturbance_estimate,
+                        value: |r| r.sample.disturbance_estimate,
                     }],
                 },
             ],

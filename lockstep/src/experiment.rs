@@ -181,19 +181,7 @@ pub fn run(config: &ExperimentConfig, link: &mut dyn ControllerLink) -> Result<R
         let sample = link
             .exchange(k, t, measurement)
             .map_err(|source| RunError::Link { k, t, source })?;
-        let x = *plant.state();
-        rows.push(TraceRow {
-            t,
-            theta1: measurement.theta1,
-            theta2: measurement.theta2,
-            omega1: x[2],
-            omega2: x[3],
-            tau1: sample.tau1,
-            flat_output: sample.flat_output,
-            flat_reference: sample.flat_reference,
-            tracking_error: sample.tracking_error,
-            disturbance_estimate: sample.disturbance_estimate,
-        });
+        rows.push(TraceRow::new(t, measurement, plant.state(), sample));
         plant.advance(sample.tau1, disturbance::torque_at(pulses, t), ts);
         if !plant.state().iter().all(|v| v.is_finite()) {
             return Err(RunError::NonFinitePlant { k });

@@ -2,76 +2,84 @@
 
 use std::io::{self, BufRead, Write};
 
+use adrc::interface::{MEASUREMENTS, MEASUREMENT_COUNT, OUTPUTS, OUTPUT_COUNT};
+use adrc::{Measurement, Sample};
 use serde::{Deserialize, Serialize};
 
-/// The columns of `trace.csv`, in order (a contract with users' scripts).
-pub const TRACE_COLUMNS: [&str; 10] = [
-    "t",
-    "theta1",
-    "theta2",
-    "omega1",
-    "omega2",
-    "tau1",
-    "flat_output",
-    "flat_reference",
-    "tracking_error",
-    "disturbance_estimate",
-];
+/// The number of columns of `trace.csv`.
+pub const TRACE_COLUMN_COUNT: usize = 3 + MEASUREMENT_COUNT + OUTPUT_COUNT;
+
+/// The columns of `trace.csv`, in order (a contract with users' scripts): `t`,
+/// the measured angles (`adrc::interface::MEASUREMENTS`), the true rates
+/// `omega1`, `omega2`, then the controller's outputs (`adrc::interface::OUTPUTS`).
+pub const TRACE_COLUMNS: [&str; TRACE_COLUMN_COUNT] = {
+    let mut columns = [""; TRACE_COLUMN_COUNT];
+    columns[0] = "t";
+    let mut i = 0;
+    while i < MEASUREMENT_COUNT {
+        columns[1 + i] = MEASUREMENTS[i].name;
+        i += 1;
+    }
+    columns[1 + MEASUREMENT_COUNT] = "omega1";
+    columns[2 + MEASUREMENT_COUNT] = "omega2";
+    let mut j = 0;
+    while j < OUTPUT_COUNT {
+        columns[3 + MEASUREMENT_COUNT + j] = OUTPUTS[j].name;
+        j += 1;
+    }
+    columns
+};
 
 /// One sample of the trace.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TraceRow {
     /// t_k (s).
     pub t: f64,
-    /// θ1 as measured, i.e. as the controller received it (rad).
-    pub theta1: f64,
-    /// θ2 as measured (rad).
-    pub theta2: f64,
+    /// θ1, θ2 as measured, i.e. as the controller received them (rad).
+    pub measured: Measurement,
     /// True θ̇1 (rad/s).
     pub omega1: f64,
     /// True θ̇2 (rad/s).
     pub omega2: f64,
-    /// The controller's torque τ1 (N·m).
-    pub tau1: f64,
-    /// f_δ (rad).
-    pub flat_output: f64,
-    /// f* (rad).
-    pub flat_reference: f64,
-    /// e_f0 = f_δ − f* (rad).
-    pub tracking_error: f64,
-    /// ẑ_1 (rad/s⁴).
-    pub disturbance_estimate: f64,
+    /// What the controller answered: τ1, f_δ, f*, e_f0, ẑ_1.
+    pub sample: Sample,
 }
 
 impl TraceRow {
-    /// The values in [`TRACE_COLUMNS`] order.
-    pub fn values(&self) -> [f64; 10] {
-        [
-            self.t,
-            self.theta1,
-            self.theta2,
-            self.omega1,
-            self.omega2,
-            self.tau1,
-            self.flat_output,
-            self.flat_reference,
-            self.tracking_error,
-            self.disturbance_estimate,
-        ]
+    /// The row of sample `t`: what was measured, the plant's true state
+    /// [θ1, θ2, θ̇1, θ̇2], and the controller's answer.
+    pub fn new(t: f64, measured: Measurement, state: &[f64; 4], sample: Sample) -> Self {
+        Self {
+            t,
+            measured,
+            omega1: state[2],
+            omega2: state[3],
+            sample,
+        }
     }
 
-    fn from_values(v: [f64; 10]) -> Self {
+    /// The values in [`TRACE_COLUMNS`] order.
+    pub fn values(&self) -> [f64; TRACE_COLUMN_COUNT] {
+        let mut v = [0.0; TRACE_COLUMN_COUNT];
+        v[0] = self.t;
+        v[1..1 + MEASUREMENT_COUNT].copy_from_slice(&self.measured.to_array());
+        v[1 + MEASUREMENT_COUNT] = self.omega1;
+        v[2 + MEASUREMENT_COUNT] = self.omega2;
+        v[3 + MEASUREMENT_COUNT..].copy_from_slice(&self.sample.to_array());
+        v
+    }
+
+    fn from_values(v: [f64; TRACE_COLUMN_COUNT]) -> Self {
+        let mut measured = [0.0; MEASUREMENT_COUNT];
+        measured.copy_from_slice(&v[1..1 + MEASUREMENT_COUNT]);
+        let mut sample = [0.0; OUTPUT_COUNT];
+        sample.copy_from_slice(&v[3 + MEASUREMENT_COUNT..]);
         Self {
             t: v[0],
-            theta1: v[1],
-            theta2: v[2],
-            omega1: v[3],
-            omega2: v[4],
-            tau1: v[5],
-            flat_output: v[6],
-            flat_reference: v[7],
-            tracking_error: v[8],
-            disturbance_estimate: v[9],
+            measured: Measurement::from_array(measured),
+            omega1: v[1 + MEASUREMENT_COUNT],
+            omega2: v[2 + MEASUREMENT_COUNT],
+            sample: Sample::from_array(sample),
         }
     }
 }
@@ -117,7 +125,7 @@ impl Trace {
             if line.is_empty() {
                 continue;
             }
-            let mut values = [0.0; 10];
+            let mut values = [0.0; TRACE_COLUMN_COUNT];
             let mut fields = line.split(',');
             for v in &mut values {
                 let field = fields.next().ok_or_else(|| bad(i + 2, "too few fields".into()))?;
@@ -172,20 +180,59 @@ impl Metrics {
         };
         let mut sum_sq = 0.0;
         for r in &trace.rows {
-            let e = r.tracking_error.abs();
+            let e = r.sample.tracking_error.abs();
             m.max_abs_tracking_error = m.max_abs_tracking_error.max(e);
             if r.t < onset {
                 m.max_abs_tracking_error_before_disturbance =
                     m.max_abs_tracking_error_before_disturbance.max(e);
             }
-            sum_sq += r.tracking_error * r.tracking_error;
-            m.max_abs_torque = m.max_abs_torque.max(r.tau1.abs());
-            m.theta1_range = [m.theta1_range[0].min(r.theta1), m.theta1_range[1].max(r.theta1)];
-            m.theta2_range = [m.theta2_range[0].min(r.theta2), m.theta2_range[1].max(r.theta2)];
+            sum_sq += r.sample.tracking_error * r.sample.tracking_error;
+            m.max_abs_torque = m.max_abs_torque.max(r.sample.tau1.abs());
+            let Measurement { theta1, theta2 } = r.measured;
+            m.theta1_range = [m.theta1_range[0].min(theta1), m.theta1_range[1].max(theta1)];
+            m.theta2_range = [m.theta2_range[0].min(theta2), m.theta2_range[1].max(theta2)];
         }
         if !trace.rows.is_empty() {
             m.rms_tracking_error = (sum_sq / trace.rows.len() as f64).sqrt();
         }
         m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_columns_are_the_contract() {
+        assert_eq!(
+            TRACE_COLUMNS,
+            [
+                "t",
+                "theta1",
+                "theta2",
+                "omega1",
+                "omega2",
+                "tau1",
+                "flat_output",
+                "flat_reference",
+                "tracking_error",
+                "disturbance_estimate",
+            ]
+        );
+    }
+
+    #[test]
+    fn csv_round_trips_to_the_bit() {
+        let row = TraceRow::new(
+            0.001,
+            Measurement::from_array([1.5, -1e-300]),
+            &[0.0, 0.0, 0.25, f64::MIN_POSITIVE],
+            Sample::from_array([1.0, 0.1, 0.2, -0.3, 1e300]),
+        );
+        let trace = Trace { rows: vec![row; 3] };
+        let mut csv = Vec::new();
+        trace.write_csv(&mut csv).unwrap();
+        assert_eq!(Trace::read_csv(csv.as_slice()).unwrap(), trace);
     }
 }

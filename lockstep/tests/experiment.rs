@@ -27,7 +27,7 @@ fn the_experiment_is_stable_for_50_s() {
         .all(|r| r.values().iter().all(|v| v.is_finite())));
     // It tracks: the final error has died out, and the disturbance was rejected.
     let last = out.trace.rows.last().unwrap();
-    assert!(last.tracking_error.abs() < 1e-4, "{last:?}");
+    assert!(last.sample.tracking_error.abs() < 1e-4, "{last:?}");
     // The pulses moved it (so they were applied), but it came back.
     assert!(m.max_abs_tracking_error > m.max_abs_tracking_error_before_disturbance);
     // θ1 moves by about ±π/5 around π/2, as in Fig. 6.
@@ -56,7 +56,11 @@ fn integration_error_against_a_ten_times_finer_run() {
         .rows
         .iter()
         .zip(&b.trace.rows)
-        .map(|(x, y)| (x.theta1 - y.theta1).abs().max((x.theta2 - y.theta2).abs()))
+        .map(|(x, y)| {
+            (x.measured.theta1 - y.measured.theta1)
+                .abs()
+                .max((x.measured.theta2 - y.measured.theta2).abs())
+        })
         .fold(0.0, f64::max);
     assert!(worst < 1e-9, "max angle difference {worst:e} rad");
 }

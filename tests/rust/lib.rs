@@ -15,19 +15,7 @@ pub fn lockstep_by_hand(config: &ExperimentConfig) -> Vec<TraceRow> {
         let t = sample_instant(k, ts);
         let [theta1, theta2] = plant.angles();
         let s = controller.step(Measurement { theta1, theta2 }).expect("finite");
-        let x = *plant.state();
-        rows.push(TraceRow {
-            t,
-            theta1,
-            theta2,
-            omega1: x[2],
-            omega2: x[3],
-            tau1: s.tau1,
-            flat_output: s.flat_output,
-            flat_reference: s.flat_reference,
-            tracking_error: s.tracking_error,
-            disturbance_estimate: s.disturbance_estimate,
-        });
+        rows.push(TraceRow::new(t, Measurement { theta1, theta2 }, plant.state(), s));
         plant.advance(
             s.tau1,
             disturbance::torque_at(&config.experiment.disturbances, t),

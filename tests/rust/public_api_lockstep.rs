@@ -19,10 +19,13 @@ fn hand_written_lockstep_equals_the_experiment_runner() {
     let before: f64 = by_hand
         .iter()
         .filter(|r| r.t < 22.0)
-        .map(|r| r.tracking_error.abs())
+        .map(|r| r.sample.tracking_error.abs())
         .fold(0.0, f64::max);
     assert!(before < 0.1, "max |e| before the disturbance {before}");
-    let theta2_max = by_hand.iter().map(|r| r.theta2.abs()).fold(0.0, f64::max);
+    let theta2_max = by_hand
+        .iter()
+        .map(|r| r.measured.theta2.abs())
+        .fold(0.0, f64::max);
     assert!(theta2_max < 60f64.to_radians());
 }
 
