@@ -124,6 +124,29 @@ impl Range {
         }
     }
 
+    /// Values just outside the range (and of no value of its type, the
+    /// non-finite ones), which every check of the parameter must refuse; for tests
+    /// and fuzzing.
+    pub fn violations(self) -> Vec<Value> {
+        let non_finite = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY].map(Value::Real);
+        let mut out = match self {
+            Range::Finite => vec![],
+            Range::Positive => vec![Value::Real(0.0), Value::Real(-1.0)],
+            Range::NonNegative => vec![Value::Real(-1e-9), Value::Real(-1.0)],
+            Range::Above(b) => vec![Value::Real(b), Value::Real(b - 1.0)],
+            Range::Integers { min, max } => {
+                return [min.checked_sub(1), max.checked_add(1)]
+                    .into_iter()
+                    .flatten()
+                    .map(Value::Integer)
+                    .collect()
+            }
+            Range::Flag => return vec![],
+        };
+        out.extend(non_finite);
+        out
+    }
+
     /// The range in words, for the documentation tables (e.g. `> 0`, `0 ..= 8`).
     pub fn describe(self) -> String {
         match self {
@@ -747,6 +770,39 @@ mod tests {
             let v = (p.get)(&setup);
             assert_eq!(v.kind(), p.kind, "{}", p.name);
             assert!(p.range.contains(v), "{} = {v:?} not in {:?}", p.name, p.range);
+        }
+    }
+
+    /// Every declared range is what the checks do: a value just outside it is
+    /// refused, by the row's `set` or by `Controller::new`, with an error naming
+    /// the row.
+    #[test]
+    fn the_declared_ranges_are_the_checks() {
+        // Eight segments in use, so that every segment row is checked.
+        let mut full = Setup::default();
+        full.schedule = Schedule {
+            initial: 0.0,
+            segments: (0..MAX_SEGMENTS)
+                .map(|i| Segment {
+                    start: i as f64,
+                    end: i as f64 + 0.5,
+                    target: 0.01,
+                })
+                .collect(),
+        };
+        crate::Controller::new(&full.config, full.schedule.clone()).unwrap();
+        for p in &PARAMETERS {
+            for bad in p.range.violations() {
+                let mut setup = full.clone();
+                let key = match (p.set)(&mut setup, bad) {
+                    Err(e) => e.key,
+                    Ok(()) => match crate::Controller::new(&setup.config, setup.schedule.clone()) {
+                        Err(crate::ControllerError::Config(e)) => e.key,
+                        other => panic!("{} = {bad:?} accepted: {other:?}", p.name),
+                    },
+                };
+                assert!(p.answers_to(&key), "{} = {bad:?} refused as {key}", p.name);
+            }
         }
     }
 

@@ -231,6 +231,25 @@ mod tests {
         }
     }
 
+    /// Every declared range is what the checks do: a value just outside it is
+    /// refused, by the row's `set` or by `PlantConfig::validate`, naming the row.
+    #[test]
+    fn the_declared_ranges_are_the_checks() {
+        for p in &PARAMETERS {
+            for bad in p.range.violations() {
+                let mut c = PlantConfig::default();
+                let key = match (p.set)(&mut c, bad) {
+                    Err(e) => e.key,
+                    Ok(()) => match c.validate("plant") {
+                        Err(e) => e.key,
+                        Ok(()) => panic!("{} = {bad:?} accepted", p.name),
+                    },
+                };
+                assert!(p.answers_to(&key), "{} = {bad:?} refused as {key}", p.name);
+            }
+        }
+    }
+
     #[test]
     fn the_checks_name_a_row() {
         let mut c = PlantConfig::default();
