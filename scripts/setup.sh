@@ -43,3 +43,11 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want_hash" ]; then
   "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$req" </dev/null
   echo "$want_hash" > "$stamp"
 fi
+
+# --- cargo tools -----------------------------------------------------------
+# cargo-machete: scripts/test.sh fails on a dependency no crate uses. Pinned.
+machete_version=0.9.2
+if ! cargo machete --version 2>/dev/null | grep -qF "$machete_version"; then
+  echo "setup: installing cargo-machete $machete_version"
+  cargo install --quiet --locked cargo-machete --version "$machete_version" </dev/null
+fi

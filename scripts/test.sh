@@ -7,6 +7,8 @@ bash scripts/setup.sh
 
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
+echo "== cargo machete (no unused dependency)"
+cargo machete
 echo "== cargo clippy"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 # The tests run in release: the programs the Python tests start are release builds
