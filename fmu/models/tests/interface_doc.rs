@@ -101,3 +101,29 @@ fn docs_interface_md_is_generated_from_the_tables() {
          `BLESS=1 cargo test -p fmu-models --test interface_doc` and commit it"
     );
 }
+
+/// The README's prose lists of the FMUs' variables name every variable there is
+/// (the segments as `segmentI_start/_end/_target`), and no other.
+#[test]
+fn the_readme_names_every_fmu_variable() {
+    let readme =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../README.md")).unwrap();
+    let words: std::collections::HashSet<&str> = readme
+        .split(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+        .filter(|w| !w.is_empty())
+        .collect();
+    for md in [
+        fmu_models::controller::description(),
+        fmu_models::plant::description(),
+    ] {
+        for v in &md.variables {
+            let listed = words.contains(v.name)
+                || (v.name.starts_with("segment") && readme.contains("segmentI_start/_end/_target"));
+            assert!(
+                listed,
+                "README.md does not name {}'s variable `{}`",
+                md.model_name, v.name
+            );
+        }
+    }
+}

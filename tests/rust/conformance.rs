@@ -1,0 +1,189 @@
+//! One conformance test: the paper's experiment (50 s, the two pushes on link 2)
+//! through every face of the controller gives the in-process trace to the bit:
+//!
+//! - in process ([`lockstep::InProcess`]);
+//! - the controller FMU through its C ABI ([`fmu_import::ControllerFmu`]);
+//! - the plant FMU and the controller FMU in lockstep, both through their C ABI
+//!   (the loop of examples/cosim_fmpy.py);
+//! - the lockstep service over zenoh (loopback TCP) and over iceoryx2, each served
+//!   in this process by the service library ([`service::link::ServiceLink`]).
+//!
+//! Every face is compared by one helper, [`assert_same_trace`], on every column
+//! of trace.csv.
+
+use std::time::Duration;
+
+use adrc::interface::{MEASUREMENTS, OUTPUTS, OUTPUT_COUNT};
+use adrc::{sample_instant, Measurement, Sample};
+use fmu_import::{ControllerFmu, Fmu, Instance};
+use lockstep::{run, ExperimentConfig, InProcess, Trace, TraceRow, TRACE_COLUMNS};
+use plant::disturbance;
+use service::client::{Iceoryx2Transport, ZenohTransport};
+use service::iceoryx2_server::Iceoryx2Server;
+use service::iox::Iceoryx2Options;
+use service::link::{Pacing, ServiceLink};
+use service::zenoh_config::ZenohOptions;
+use service::zenoh_server::ZenohServer;
+
+/// The reference: the in-process run of the paper's experiment.
+fn reference() -> (ExperimentConfig, Trace) {
+    let config = ExperimentConfig::default();
+    let controller = config.controller().unwrap();
+    let trace = run(&config, &mut InProcess(controller)).unwrap().trace;
+    assert_eq!(trace.rows.len(), 50_000);
+    (config, trace)
+}
+
+/// The one comparison: every column of every row, to the bit.
+fn assert_same_trace(face: &str, want: &Trace, got: &Trace) {
+    assert_eq!(want.rows.len(), got.rows.len(), "{face}: number of samples");
+    for (k, (a, b)) in want.rows.iter().zip(&got.rows).enumerate() {
+        let (a, b) = (a.values(), b.values());
+        for (column, (x, y)) in TRACE_COLUMNS.iter().zip(a.iter().zip(&b)) {
+            assert!(
+                x.to_bits() == y.to_bits(),
+                "{face}: sample {k}, column {column}: {x:e} in process, {y:e} here"
+            );
+        }
+    }
+}
+
+/// A cdylib of this workspace, built by cargo as a dependency of this package,
+/// laid out as an unpacked FMU with its model description.
+fn unpacked(md: &modeldesc::ModelDescription) -> (tempfile::TempDir, std::sync::Arc<Fmu>) {
+    let exe = std::env::current_exe().unwrap();
+    let deps = exe.parent().unwrap();
+    let file = format!("lib{}.so", md.model_identifier);
+    let so = [deps.join(&file), deps.join("..").join(&file)]
+        .into_iter()
+        .find(|p| p.exists())
+        .unwrap_or_else(|| panic!("{file} next to the test binary"));
+    let dir =
+        fmu_import::unpacked_from_library(&modeldesc::xml::write(md), md.model_identifier, &so).unwrap();
+    let fmu = Fmu::load(dir.path()).unwrap();
+    (dir, fmu)
+}
+
+#[test]
+fn in_process_is_the_documented_loop() {
+    let (config, want) = reference();
+    let by_hand = integration_tests::lockstep_by_hand(&config);
+    assert_same_trace("the loop of the public APIs", &want, &Trace { rows: by_hand });
+}
+
+#[test]
+fn the_controller_fmu() {
+    let (config, want) = reference();
+    let (_dir, fmu) = unpacked(&fmu_models::controller::description());
+    let parameters = fmu_models::controller::parameters(&config.controller, &config.schedule()).unwrap();
+    let mut link = ControllerFmu::new(&fmu, &parameters, config.controller.sample_time).unwrap();
+    let got = run(&config, &mut link).unwrap().trace;
+    assert_same_trace("the controller FMU", &want, &got);
+}
+
+fn initialised(fmu: &std::sync::Arc<Fmu>, name: &str) -> Instance {
+    let mut i = fmu.instantiate(name, false).unwrap();
+    i.setup_experiment(0.0, None).unwrap();
+    i.enter_initialization_mode().unwrap();
+    i.exit_initialization_mode().unwrap();
+    i
+}
+
+#[test]
+fn the_plant_fmu_and_the_controller_fmu() {
+    let (config, want) = reference();
+    let (_c, controller_fmu) = unpacked(&fmu_models::controller::description());
+    let (_p, plant_fmu) = unpacked(&fmu_models::plant::description());
+    // Both at their start values: the paper's controller and plant.
+    let mut controller = initialised(&controller_fmu, "controller");
+    let mut plant = initialised(&plant_fmu, "plant");
+    let vr = |fmu: &Fmu, name: &str| fmu.real_vr(name).unwrap();
+    let measured = MEASUREMENTS.map(|s| vr(&controller_fmu, s.name));
+    let outputs: Vec<u32> = OUTPUTS.iter().map(|s| vr(&controller_fmu, s.name)).collect();
+    let state = plant::interface::OUTPUTS[..4]
+        .iter()
+        .map(|s| vr(&plant_fmu, s.name))
+        .collect::<Vec<_>>();
+    let torques = plant::interface::INPUTS.map(|s| vr(&plant_fmu, s.name));
+    let ts = config.controller.sample_time;
+    let mut rows = Vec::with_capacity(want.rows.len());
+    for k in 0..config.steps() {
+        let t = sample_instant(k, ts);
+        let mut x = [0.0; 4];
+        plant.get_real(&state, &mut x).unwrap();
+        let m = Measurement {
+            theta1: x[0],
+            theta2: x[1],
+        };
+        controller.set_real(&measured, &m.to_array()).unwrap();
+        let mut y = [0.0; OUTPUT_COUNT];
+        controller.get_real(&outputs, &mut y).unwrap();
+        let sample = Sample::from_array(y);
+        let push = disturbance::torque_at(&config.experiment.disturbances, t);
+        plant.set_real(&torques, &[sample.tau1, push]).unwrap();
+        controller.do_step(t, ts).unwrap();
+        plant.do_step(t, ts).unwrap();
+        rows.push(TraceRow::new(t, m, &x, sample));
+    }
+    assert_same_trace("the plant FMU with the controller FMU", &want, &Trace { rows });
+}
+
+const TIMEOUT: Duration = Duration::from_secs(5);
+
+#[test]
+fn the_service_over_zenoh() {
+    let (config, want) = reference();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let instance = "conformance".to_owned();
+    let server_options = ZenohOptions {
+        listen: vec![endpoint.clone()],
+        ..ZenohOptions::default()
+    };
+    let server = ZenohServer::start(&server_options, std::slice::from_ref(&instance), TIMEOUT).unwrap();
+    let client_options = ZenohOptions {
+        connect: vec![endpoint],
+        ..ZenohOptions::default()
+    };
+    let transport = ZenohTransport::connect(&client_options, &instance, TIMEOUT).unwrap();
+    let mut link = ServiceLink::start(
+        Box::new(transport),
+        "zenoh",
+        &instance,
+        &config,
+        Pacing::default(),
+    )
+    .unwrap();
+    let got = run(&config, &mut link).unwrap().trace;
+    drop(link);
+    server.shutdown().unwrap();
+    assert_same_trace("the service over zenoh", &want, &got);
+}
+
+#[test]
+fn the_service_over_iceoryx2() {
+    let (config, want) = reference();
+    let options = Iceoryx2Options {
+        prefix: Some(format!("adrcconf{}_", std::process::id())),
+        busy_poll: false,
+    };
+    let instance = "conformance".to_owned();
+    let server = Iceoryx2Server::start(&options, std::slice::from_ref(&instance), TIMEOUT).unwrap();
+    let transport = Iceoryx2Transport::connect(&options, &instance, TIMEOUT).unwrap();
+    let mut link = ServiceLink::start(
+        Box::new(transport),
+        "iceoryx2",
+        &instance,
+        &config,
+        Pacing::default(),
+    )
+    .unwrap();
+    let got = run(&config, &mut link).unwrap().trace;
+    drop(link);
+    server.shutdown().unwrap();
+    assert_same_trace("the service over iceoryx2", &want, &got);
+}
