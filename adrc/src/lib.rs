@@ -46,11 +46,10 @@ pub use observer::{Eso, EsoTuning, Luenberger, LuenbergerTuning, MAX_ESO_ORDER};
 pub use params::{Betas, PhysicalParams};
 pub use trajectory::{ReferencePoint, Schedule, Segment};
 
-use std::fmt;
-
 /// A configuration value that cannot be used; `key` names it (e.g.
 /// `controller.eso.alpha1`).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{key}: {message} (got {value})")]
 pub struct ConfigError {
     /// Dotted path of the offending key.
     pub key: String,
@@ -90,13 +89,6 @@ impl ConfigError {
     }
 }
 
-impl fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: {} (got {})", self.key, self.message, self.value)
-    }
-}
-
-impl std::error::Error for ConfigError {}
 
 /// The model cannot be linearised into a flat system.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -292,6 +292,49 @@ pub struct Capabilities {
     pub can_handle_variable_communication_step_size: bool,
 }
 
+/// A variable table that FMI 2.0 does not allow (what [`ModelDescription::check`]
+/// finds).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum DescriptionError {
+    /// Two variables have the same name.
+    #[error("variable name `{0}` is declared twice")]
+    DuplicateName(&'static str),
+    /// Two variables of one type have the same value reference.
+    #[error("`{first}` and `{second}` share the {var_type} value reference {value_reference}")]
+    SharedValueReference {
+        /// The one declared first.
+        first: &'static str,
+        /// The other.
+        second: &'static str,
+        /// Their type's element name (`Real`, ...).
+        var_type: &'static str,
+        /// The value reference.
+        value_reference: u32,
+    },
+    /// A variable's unit is not among the unit definitions.
+    #[error("`{variable}` uses the undeclared unit `{unit}`")]
+    UndeclaredUnit {
+        /// The variable.
+        variable: &'static str,
+        /// Its unit.
+        unit: &'static str,
+    },
+    /// An output depends on something that is not an input.
+    #[error("`{variable}` depends on `{dependency}`, which is not an input")]
+    DependencyNotAnInput {
+        /// The output.
+        variable: &'static str,
+        /// What it names.
+        dependency: &'static str,
+    },
+    /// A start value is missing, or given where initial is calculated.
+    #[error("`{0}`: a start value is required unless initial is calculated")]
+    StartValue(&'static str),
+    /// An output is not `initial = calculated`.
+    #[error("output `{0}` must be initial = calculated")]
+    OutputNotCalculated(&'static str),
+}
+
 /// Everything modelDescription.xml and the documentation are made of.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelDescription {
@@ -336,42 +379,47 @@ impl ModelDescription {
     /// Checks what no schema checks: value references unique per type, names
     /// unique, units declared, dependencies naming inputs, start values where
     /// FMI 2.0 requires or forbids them.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), DescriptionError> {
+        use DescriptionError as E;
         for (i, a) in self.variables.iter().enumerate() {
             for b in &self.variables[..i] {
                 if a.name == b.name {
-                    return Err(format!("variable name `{}` is declared twice", a.name));
+                    return Err(E::DuplicateName(a.name));
                 }
                 if a.var_type() == b.var_type() && a.value_reference == b.value_reference {
-                    return Err(format!(
-                        "`{}` and `{}` share the {} value reference {}",
-                        b.name,
-                        a.name,
-                        a.var_type().element(),
-                        a.value_reference
-                    ));
+                    return Err(E::SharedValueReference {
+                        first: b.name,
+                        second: a.name,
+                        var_type: a.var_type().element(),
+                        value_reference: a.value_reference,
+                    });
                 }
             }
             if let Some(unit) = a.unit {
                 if !self.units.iter().any(|u| u.name == unit) {
-                    return Err(format!("`{}` uses the undeclared unit `{unit}`", a.name));
+                    return Err(E::UndeclaredUnit {
+                        variable: a.name,
+                        unit,
+                    });
                 }
             }
             for dep in &a.depends_on {
                 match self.by_name(dep) {
                     Some(d) if d.causality == Causality::Input => {}
-                    _ => return Err(format!("`{}` depends on `{dep}`, which is not an input", a.name)),
+                    _ => {
+                        return Err(E::DependencyNotAnInput {
+                            variable: a.name,
+                            dependency: dep,
+                        })
+                    }
                 }
             }
             let calculated = a.initial == Some(Initial::Calculated);
             if calculated != matches!(a.start, Start::RealCalculated) {
-                return Err(format!(
-                    "`{}`: a start value is required unless initial is calculated",
-                    a.name
-                ));
+                return Err(E::StartValue(a.name));
             }
             if a.causality == Causality::Output && !calculated {
-                return Err(format!("output `{}` must be initial = calculated", a.name));
+                return Err(E::OutputNotCalculated(a.name));
             }
         }
         Ok(())
@@ -451,7 +499,7 @@ mod tests {
             ],
             documentation: String::new(),
         };
-        let err = md.check().unwrap_err();
+        let err = md.check().unwrap_err().to_string();
         assert!(
             err.contains("`a` and `b` share the Real value reference 0"),
             "{err}"
