@@ -1,11 +1,12 @@
-//! Every illegal sequence and bad input through the C ABI gives the documented
-//! status and a logged reason, never a crash.
+//! The controller's own refusals through the C ABI — its step sizes, its inputs,
+//! its parameters and their messages — give the documented status and a logged
+//! reason, never a crash. The model-independent checks of the state machine and
+//! of the arguments run on both FMUs from fmu-export's conformance suite
+//! (conformance.rs); the controller's time checks are in time.rs.
 
 mod common;
 
-use std::ffi::CString;
-
-use fmu_import::fmi2::{self, fmi2Status_fmi2Error as ERROR, fmi2Status_fmi2OK as OK};
+use fmu_export::conformance::{assert_illegal, last_message};
 use fmu_import::{Instance, Status};
 
 fn fresh(name: &str) -> Instance {
@@ -20,47 +21,14 @@ fn initialised(name: &str) -> Instance {
     c
 }
 
-fn last_message(c: &Instance) -> String {
-    c.messages().last().map(|m| m.message.clone()).unwrap_or_default()
-}
-
-fn assert_illegal(c: &Instance, result: Result<(), fmu_import::CallError>, function: &str) {
-    let err = result.expect_err("must be refused");
-    assert_eq!(err.status, Status::Error);
-    let msg = last_message(c);
-    assert!(
-        msg.contains("illegal call sequence") && msg.contains(function),
-        "{msg}"
-    );
-}
-
 fn vr(c: &Instance, name: &str) -> u32 {
     c.fmu().real_vr(name).unwrap()
 }
 
-#[test]
-fn do_step_before_initialisation_is_an_illegal_call_sequence() {
-    let mut c = fresh("early");
-    let r = c.do_step(0.0, 1e-3);
-    assert_illegal(&c, r, "fmi2DoStep");
-    // The instance is now in state Error: only Get, Reset and Free work.
-    let r = c.setup_experiment(0.0, None);
-    assert_illegal(&c, r, "fmi2SetupExperiment");
-    c.reset().unwrap();
-    c.setup_experiment(0.0, None).unwrap();
-}
-
-#[test]
-fn setup_experiment_after_initialisation_is_an_illegal_call_sequence() {
-    let mut c = initialised("late");
-    let r = c.setup_experiment(0.0, None);
-    assert_illegal(&c, r, "fmi2SetupExperiment");
-    let mut c = fresh("init");
-    c.enter_initialization_mode().unwrap();
-    let r = c.setup_experiment(0.0, None);
-    assert_illegal(&c, r, "fmi2SetupExperiment");
-}
-
+/// The rest of this sequence (after a half-period step, only get, reset, free
+/// and FMU states work) is the conformance suite's
+/// `after_an_error_only_get_reset_free_and_fmu_states_work`, with 0.5 ms among
+/// the controller's refused steps (tests/common).
 #[test]
 fn after_an_error_only_get_reset_free_and_fmu_states_work() {
     let mut c = initialised("after");
@@ -72,85 +40,10 @@ fn after_an_error_only_get_reset_free_and_fmu_states_work() {
     assert_illegal(&c, r, "fmi2SetReal");
     let r = c.do_step(0.0, 1e-3);
     assert_illegal(&c, r, "fmi2DoStep");
-    let r = c.terminate();
-    assert_illegal(&c, r, "fmi2Terminate");
-    let r = c.exit_initialization_mode();
-    assert_illegal(&c, r, "fmi2ExitInitializationMode");
     // A state taken before the error brings the instance back.
     c.set_state(&saved).unwrap();
     c.do_step(0.0, 1e-3).unwrap();
     c.free_state(saved).unwrap();
-    c.reset().unwrap();
-    c.setup_experiment(0.0, None).unwrap();
-}
-
-#[test]
-fn a_wrong_guid_a_bad_name_or_a_missing_logger_give_null() {
-    let fmu = common::fmu();
-    let guid = fmu.description().guid.clone();
-    let err = Instance::new(fmu.clone(), Some("x"), Some("{not-the-guid}"), None, false, false).unwrap_err();
-    assert!(err.message.contains("wrong GUID"), "{}", err.message);
-    let err = Instance::new(fmu.clone(), None, Some(&guid), None, false, false).unwrap_err();
-    assert!(err.message.contains("instance name"), "{}", err.message);
-    let err = Instance::new(fmu.clone(), Some(""), Some(&guid), None, false, false).unwrap_err();
-    assert!(err.message.contains("instance name"), "{}", err.message);
-    assert!(Instance::new(fmu.clone(), Some("x"), None, None, false, false).is_err());
-    // No logger, or no callbacks at all: NULL.
-    let name = CString::new("x").unwrap();
-    let guid_c = CString::new(guid.clone()).unwrap();
-    let callbacks = fmi2::fmi2CallbackFunctions {
-        logger: None,
-        allocateMemory: None,
-        freeMemory: None,
-        stepFinished: None,
-        componentEnvironment: std::ptr::null_mut(),
-    };
-    let b = fmu.binding();
-    unsafe {
-        let c = b.fmi2Instantiate(
-            name.as_ptr(),
-            fmi2::fmi2Type_fmi2CoSimulation,
-            guid_c.as_ptr(),
-            std::ptr::null(),
-            &callbacks,
-            0,
-            0,
-        );
-        assert!(c.is_null());
-        let c = b.fmi2Instantiate(
-            name.as_ptr(),
-            fmi2::fmi2Type_fmi2CoSimulation,
-            guid_c.as_ptr(),
-            std::ptr::null(),
-            std::ptr::null(),
-            0,
-            0,
-        );
-        assert!(c.is_null());
-    }
-    // Model Exchange is refused: the FMU is Co-Simulation only.
-    let err = Instance::new_of_type(
-        fmu.clone(),
-        fmi2::fmi2Type_fmi2ModelExchange,
-        Some("x"),
-        Some(&guid),
-        None,
-        false,
-        false,
-    )
-    .unwrap_err();
-    assert!(err.message.contains("Co-Simulation only"), "{}", err.message);
-    // Resource locations: NULL, empty, file:/ and file:/// are all fine.
-    for location in [
-        None,
-        Some(""),
-        Some("file:/"),
-        Some("file:///"),
-        Some("file:///tmp/x/resources"),
-    ] {
-        let mut c = Instance::new(fmu.clone(), Some("r"), Some(&guid), location, false, false).unwrap();
-        c.setup_experiment(0.0, None).unwrap();
-    }
 }
 
 #[test]
@@ -165,47 +58,6 @@ fn a_step_that_is_not_a_multiple_of_the_sample_period_is_refused() {
             last_message(&c)
         );
     }
-}
-
-#[test]
-fn a_step_past_the_stop_time_is_refused() {
-    let mut c = fresh("stop");
-    c.setup_experiment(0.0, Some(0.003)).unwrap();
-    c.enter_initialization_mode().unwrap();
-    c.exit_initialization_mode().unwrap();
-    c.do_step(0.0, 2e-3).unwrap();
-    // Ending at the stop time, up to rounding, is fine.
-    c.do_step(2e-3, 1e-3 * (1.0 + 1e-12)).unwrap();
-    let err = c.do_step(3e-3, 1e-3).unwrap_err();
-    assert_eq!(err.status, Status::Error);
-    assert!(
-        last_message(&c).contains("past the stopTime 0.003"),
-        "{}",
-        last_message(&c)
-    );
-    // fmi2Reset forgets it; without a stop time any step is fine.
-    c.reset().unwrap();
-    c.setup_experiment(0.0, None).unwrap();
-    c.enter_initialization_mode().unwrap();
-    c.exit_initialization_mode().unwrap();
-    c.do_step(0.0, 10.0).unwrap();
-}
-
-#[test]
-fn a_wrong_communication_point_is_refused_and_a_rounded_one_accepted() {
-    let mut c = initialised("time");
-    c.do_step(0.0, 1e-3).unwrap();
-    c.do_step(1e-3 + 1e-16, 1e-3).unwrap();
-    let err = c.do_step(5e-3, 1e-3).unwrap_err();
-    assert_eq!(err.status, Status::Error);
-    assert!(
-        last_message(&c).contains("currentCommunicationPoint"),
-        "{}",
-        last_message(&c)
-    );
-    let mut c = initialised("time2");
-    assert!(c.do_step(0.0, 1e-3).is_ok());
-    assert!(c.do_step(0.0, 1e-3).is_err(), "the same point twice");
 }
 
 #[test]
@@ -293,135 +145,4 @@ fn parameters_are_checked_at_exit_initialization_mode_and_fixed_after_it() {
     assert!(c.set_real(&[vr(&c, "tau1")], &[2.0]).is_err());
     assert!(c.set_real(&[999], &[2.0]).is_err());
     assert!(last_message(&c).contains("illegal call sequence"));
-}
-
-#[test]
-fn garbage_foreign_and_truncated_state_blobs_are_refused() {
-    let mut c = initialised("blob");
-    let s = c.get_state().unwrap();
-    let blob = c.serialize_state(&s).unwrap();
-    for bad in [
-        b"garbage, not a state".to_vec(),
-        blob[..blob.len() - 1].to_vec(),
-        blob[..20].to_vec(),
-        Vec::new(),
-        {
-            let mut b = blob.clone();
-            let i = b.len() / 2;
-            b[i] ^= 1;
-            b
-        },
-    ] {
-        let mut c = initialised("blob2");
-        let err = c.deserialize_state(&bad).unwrap_err();
-        assert_eq!(err.status, Status::Error);
-        assert!(
-            last_message(&c).contains("serialized FMU state"),
-            "{}",
-            last_message(&c)
-        );
-    }
-}
-
-#[test]
-fn debug_logging_honours_the_declared_categories() {
-    let mut c = fresh("log");
-    c.set_debug_logging(true, &["logCalls"]).unwrap();
-    c.setup_experiment(0.0, None).unwrap();
-    assert!(c
-        .messages()
-        .iter()
-        .any(|m| m.category == "logCalls" && m.message == "fmi2SetupExperiment"));
-    c.set_debug_logging(false, &[]).unwrap();
-    c.clear_messages();
-    c.enter_initialization_mode().unwrap();
-    assert!(c.messages().is_empty());
-    let err = c.set_debug_logging(true, &["logNoSuchThing"]).unwrap_err();
-    assert_eq!(err.status, Status::Error);
-    // The importer does not pass off an older message as this error's.
-    assert_eq!(err.message, "(the FMU logged no message for this call)");
-    let m = c.messages();
-    assert!(
-        m.is_empty(),
-        "errors are off too after set_debug_logging(false, all): {m:?}"
-    );
-    // An error the FMU does not log (all categories off) is not reported with the
-    // message of an earlier one.
-    let mut c = fresh("stale");
-    assert!(c.do_step(0.0, 1e-3).is_err());
-    assert!(last_message(&c).contains("fmi2DoStep"));
-    c.set_debug_logging(false, &[]).unwrap();
-    let err = c.setup_experiment(0.0, None).unwrap_err();
-    assert!(!err.message.contains("fmi2DoStep"), "{}", err.message);
-    let mut c = fresh("log2");
-    assert!(c.set_debug_logging(true, &["logNoSuchThing"]).is_err());
-    assert!(last_message(&c).contains("unknown log category `logNoSuchThing`"));
-}
-
-#[test]
-fn unsupported_functions_log_and_return_error() {
-    let c = initialised("unsupported");
-    let b = c.fmu().binding();
-    let mut x = [0.0];
-    let vr_ = [0u32];
-    let order = [1i32];
-    unsafe {
-        let s = b.fmi2GetDirectionalDerivative(
-            c.component(),
-            vr_.as_ptr(),
-            1,
-            vr_.as_ptr(),
-            1,
-            x.as_ptr(),
-            x.as_mut_ptr(),
-        );
-        assert_eq!(s, ERROR);
-        assert!(last_message(&c).contains("not supported"));
-    }
-    let c = initialised("unsupported2");
-    unsafe {
-        let s = b.fmi2SetRealInputDerivatives(c.component(), vr_.as_ptr(), 1, order.as_ptr(), x.as_ptr());
-        assert_eq!(s, ERROR);
-    }
-    let c = initialised("cancel");
-    unsafe {
-        assert_eq!(b.fmi2CancelStep(c.component()), ERROR);
-        assert!(last_message(&c).contains("illegal call sequence"));
-    }
-    let c = initialised("status");
-    let mut terminated = 1;
-    unsafe {
-        let s = b.fmi2GetBooleanStatus(
-            c.component(),
-            fmi2::fmi2StatusKind_fmi2Terminated,
-            &mut terminated,
-        );
-        assert_eq!((s, terminated), (OK, 0));
-        let mut st = 0;
-        assert_eq!(
-            b.fmi2GetStatus(c.component(), fmi2::fmi2StatusKind_fmi2DoStepStatus, &mut st),
-            ERROR
-        );
-    }
-}
-
-#[test]
-fn version_and_platform_are_constants() {
-    let fmu = common::fmu();
-    let b = fmu.binding();
-    unsafe {
-        assert_eq!(
-            std::ffi::CStr::from_ptr(b.fmi2GetVersion()).to_str().unwrap(),
-            "2.0"
-        );
-        assert_eq!(
-            std::ffi::CStr::from_ptr(b.fmi2GetTypesPlatform())
-                .to_str()
-                .unwrap(),
-            "default"
-        );
-        // NULL instances are refused, not dereferenced.
-        assert_eq!(b.fmi2DoStep(std::ptr::null_mut(), 0.0, 1e-3, 0), ERROR);
-        b.fmi2FreeInstance(std::ptr::null_mut());
-    }
 }

@@ -209,7 +209,8 @@ pub unsafe fn set_debug_logging<M: Model>(
             match inst.logger.set(logging_on != 0, &names) {
                 Ok(()) => Ok(OK),
                 Err(unknown) => refuse(format!(
-                    "unknown log category `{unknown}` (declared: {})",
+                    "unknown log category `{}` (declared: {})",
+                    unknown.0,
                     crate::LOG_CATEGORIES.map(|c| c.name).join(", ")
                 )),
             }
@@ -217,8 +218,9 @@ pub unsafe fn set_debug_logging<M: Model>(
     }
 }
 
-/// fmi2SetupExperiment: records the start time (the instance's t_0) and, if
-/// defined, the stop time no step may go past.
+/// fmi2SetupExperiment: records the start time (the instance's t_0, where its
+/// clock starts: [`crate::time`]) and, if defined, the stop time no step may go
+/// past.
 ///
 /// # Safety
 /// As the module documentation says.
@@ -238,7 +240,7 @@ pub unsafe fn setup_experiment<M: Model>(
             if stop_time_defined != 0 && (stop_time.is_nan() || stop_time < start_time) {
                 return refuse(format!("stopTime {stop_time} is before startTime {start_time}"));
             }
-            inst.start_time = start_time;
+            inst.set_start_time(start_time);
             inst.stop_time = (stop_time_defined != 0).then_some(stop_time);
             Ok(OK)
         })
@@ -467,13 +469,14 @@ unsafe fn no_strings(vr: *const fmi2ValueReference, n: usize) -> Outcome {
     ))
 }
 
-/// Relative tolerance on communication times, for every model: a step may end past
-/// stopTime by this much (rounding of t + h, as `math.isclose` in FMPy's master
-/// allows), and the models use it for the step size and the communication point.
-pub const TIME_TOLERANCE: f64 = 1e-9;
-
-/// fmi2DoStep: the model's step from `t` over `h`; a step past the stopTime of
-/// fmi2SetupExperiment (when defined) is fmi2Error, as FMI 2.0 requires.
+/// fmi2DoStep from `t` over `h`. The plumbing owns time ([`crate::time`]): `t`
+/// must be the instance's time, `h` a positive integer multiple n of the
+/// model's sample period (at most [`crate::MAX_SAMPLES_PER_STEP`] of them), or
+/// positive and finite for a variable-step model, and the step may not end past
+/// the stopTime of fmi2SetupExperiment (when defined), as FMI 2.0 requires — all
+/// within [`crate::TIME_TOLERANCE`]. Otherwise fmi2Error with the reason logged
+/// and nothing changed. A step of n periods runs n samples with the inputs held;
+/// if one fails, the step is undone.
 ///
 /// # Safety
 /// As the module documentation says.
@@ -486,17 +489,7 @@ pub unsafe fn do_step<M: Model>(
 ) -> fmi2Status {
     unsafe {
         guarded::<M>(c, Function::DoStep, |inst| {
-            if let Some(stop) = inst.stop_time {
-                let end = t + h;
-                if end - stop > TIME_TOLERANCE * stop.abs().max(end.abs()) {
-                    return refuse(format!(
-                        "the step from {t} over {h} s ends at {end} s, past the stopTime {stop} s \
-                         of fmi2SetupExperiment"
-                    ));
-                }
-            }
-            inst.model.do_step(&inst.values, t, h)?;
-            inst.outputs_stale = true;
+            inst.step(t, h)?;
             Ok(OK)
         })
     }
@@ -676,7 +669,8 @@ pub unsafe fn get_status<M: Model>(c: fmi2Component, kind: fmi2::fmi2StatusKind)
     }
 }
 
-/// fmi2GetRealStatus: fmi2LastSuccessfulTime is the model's time.
+/// fmi2GetRealStatus: fmi2LastSuccessfulTime is the instance's time (its clock,
+/// [`crate::time`]).
 ///
 /// # Safety
 /// As the module documentation says.
@@ -692,7 +686,7 @@ pub unsafe fn get_real_status<M: Model>(
                     "not supported for status kind {kind} (only fmi2LastSuccessfulTime)"
                 ));
             }
-            *value = inst.model.time();
+            *value = inst.time();
             Ok(OK)
         })
     }

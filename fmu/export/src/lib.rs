@@ -11,25 +11,35 @@
 //!   process and in different threads never interfere;
 //! - owns the variable values, checks value references and who may set what when,
 //!   and computes outputs lazily;
+//! - owns time ([`time`]): the start time, the samples done by a fixed-period
+//!   model, and every check of fmi2DoStep's communication point, step size and
+//!   stop time, in one place with one tolerance ([`TIME_TOLERANCE`]);
 //! - implements FMU states: get/set/free, and a versioned, checked serialization;
 //! - logs through the master's logger with a fixed `"%s"` format, honouring the
 //!   declared log categories;
 //! - exports every fmi2 function of the common and Co-Simulation API with the
 //!   official C types (fmi-sys), once, in [`export_fmi2!`].
+//!
+//! With the feature `conformance`, the module `conformance` is the model-independent test
+//! suite of the state machine and of argument checking, run by the tests of
+//! every FMU of the project through its C ABI.
 
 pub mod api;
+#[cfg(feature = "conformance")]
+pub mod conformance;
 mod export;
 pub mod instance;
 pub mod logging;
 pub mod model;
 pub mod snapshot;
 pub mod state;
+pub mod time;
 pub mod values;
 
-pub use api::TIME_TOLERANCE;
 pub use fmi_sys::fmi2;
 pub use instance::Instance;
 pub use logging::LOG_CATEGORIES;
 pub use model::{Model, ModelError, Unavailable};
 pub use state::{FmuState, Function};
+pub use time::{Clock, MAX_SAMPLES_PER_STEP, TIME_TOLERANCE};
 pub use values::Values;

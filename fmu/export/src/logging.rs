@@ -97,7 +97,7 @@ impl Logger {
 
     /// fmi2SetDebugLogging: `names` empty sets every category; otherwise each name
     /// must be declared, or nothing changes and the unknown name is returned.
-    pub fn set(&mut self, on: bool, names: &[&str]) -> Result<(), String> {
+    pub fn set(&mut self, on: bool, names: &[&str]) -> Result<(), UnknownCategory> {
         if names.is_empty() {
             self.enabled.iter_mut().for_each(|e| *e = on);
             return Ok(());
@@ -106,7 +106,7 @@ impl Logger {
         for name in names {
             match LOG_CATEGORIES.iter().position(|c| c.name == *name) {
                 Some(i) => indices.push(i),
-                None => return Err((*name).to_owned()),
+                None => return Err(UnknownCategory((*name).to_owned())),
             }
         }
         for i in indices {
@@ -135,3 +135,7 @@ impl Logger {
         }
     }
 }
+
+/// A log category that the model description does not declare (its name).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UnknownCategory(pub String);

@@ -27,12 +27,18 @@ pub struct Unavailable {
 
 /// A model behind the FMI plumbing: its variable table, and what it does with
 /// the values the plumbing keeps for it. The plumbing guarantees the FMI state
-/// machine: `initialize` runs before `calculate_outputs` and `do_step`, and the
-/// values only change through the master's set calls (checked against the table)
-/// and through `calculate_outputs`.
+/// machine: `initialize` runs before `sample_period`, `calculate_outputs` and
+/// `do_step`, and the values only change through the master's set calls
+/// (checked against the table) and through `calculate_outputs`.
+///
+/// The plumbing owns time ([`crate::time`]): a model neither keeps nor checks
+/// it. It declares its fixed sample period, if it has one
+/// ([`Self::sample_period`]), and makes one step at a time ([`Self::do_step`]);
+/// the plumbing checks fmi2DoStep's arguments against its own clock, runs the n
+/// samples of a step of n periods, and undoes the step if one of them fails.
 pub trait Model: Send + Sized + 'static {
-    /// The dynamic state saved by fmi2GetFMUstate (the values are saved by the
-    /// plumbing).
+    /// The dynamic state saved by fmi2GetFMUstate (the values and the time are
+    /// saved by the plumbing).
     type State: Clone + Serialize + DeserializeOwned + Send;
 
     /// Version of [`Self::State`]'s serialized form; a blob of another version is
@@ -47,9 +53,15 @@ pub trait Model: Send + Sized + 'static {
 
     /// Builds the model from the parameters in `values` (at
     /// fmi2ExitInitializationMode, and in initialization mode before outputs are
-    /// computed). `start_time` is fmi2SetupExperiment's. An invalid value is an
-    /// error naming the variable.
-    fn initialize(&mut self, values: &Values, start_time: f64) -> Result<(), ModelError>;
+    /// computed), at its first sample. An invalid value is an error naming the
+    /// variable.
+    fn initialize(&mut self, values: &Values) -> Result<(), ModelError>;
+
+    /// The built model's fixed sample period T_s (s, positive and finite):
+    /// `Some(T_s)` for a sampled model, which then steps one sample at a time and
+    /// accepts only steps of n · T_s; `None` for a model that takes any step
+    /// h > 0 in one [`Self::do_step`].
+    fn sample_period(&self) -> Option<f64>;
 
     /// Computes the outputs into `values` from the model's state and the inputs.
     /// Outputs that cannot be computed (e.g. from a non-finite input) are named in
@@ -57,11 +69,11 @@ pub trait Model: Send + Sized + 'static {
     /// the other outputs read as computed.
     fn calculate_outputs(&mut self, values: &mut Values) -> Result<(), Unavailable>;
 
-    /// fmi2DoStep from `t` over `h`, inputs held. On error the state is unchanged.
-    fn do_step(&mut self, values: &Values, t: f64, h: f64) -> Result<(), ModelError>;
-
-    /// The model time reached (fmi2LastSuccessfulTime).
-    fn time(&self) -> f64;
+    /// One step with the inputs in `values` held: one sample (`h` is then the
+    /// sample period) for a fixed-period model, the step of `h` s for a
+    /// variable-step one. The plumbing has checked the time; on error the state
+    /// is unchanged.
+    fn do_step(&mut self, values: &Values, h: f64) -> Result<(), ModelError>;
 
     /// The dynamic state.
     fn save(&self) -> Self::State;

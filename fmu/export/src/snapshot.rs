@@ -9,20 +9,24 @@
 use serde::{Deserialize, Serialize};
 
 use crate::state::FmuState;
+use crate::time::Clock;
 use crate::values::Values;
 
 /// The magic bytes that start a serialized FMU state.
 pub const MAGIC: [u8; 8] = *b"PNDBFMU\0";
-/// The version of the layout above.
-pub const FORMAT_VERSION: u32 = 1;
+/// The version of the layout above and of [`Snapshot`]'s fields: 2 since the
+/// snapshot carries the instance's [`Clock`] (version 1 had only the start time;
+/// its blobs are refused).
+pub const FORMAT_VERSION: u32 = 2;
 
 /// Everything an instance is, at one moment, apart from its logger.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Snapshot<S> {
     /// The state machine's state.
     pub state: FmuState,
-    /// fmi2SetupExperiment's start time.
-    pub start_time: f64,
+    /// The instance's time: fmi2SetupExperiment's start time, the samples done,
+    /// the time reached.
+    pub clock: Clock,
     /// Whether the model had been built from the parameters.
     pub built: bool,
     /// The variable values.
@@ -89,17 +93,18 @@ pub fn decode<S: for<'de> Deserialize<'de>>(
         ));
     }
     let version = c.u32("state version")?;
-    if version != state_version {
-        return Err(format!(
-            "serialized FMU state has model state version {version}, this FMU reads {state_version}"
-        ));
-    }
     let guid_len = u16::from_le_bytes(c.take(2, "GUID length")?.try_into().expect("2 bytes")) as usize;
     let their_guid = c.take(guid_len, "GUID")?;
+    // Another FMU's state is named as such, whatever its model's state version.
     if their_guid != guid.as_bytes() {
         return Err(format!(
             "serialized FMU state belongs to another FMU (GUID {}, this FMU is {guid})",
             String::from_utf8_lossy(their_guid)
+        ));
+    }
+    if version != state_version {
+        return Err(format!(
+            "serialized FMU state has model state version {version}, this FMU reads {state_version}"
         ));
     }
     let len = c.u32("payload length")? as usize;
@@ -122,7 +127,11 @@ mod tests {
     fn sample() -> Snapshot<(u64, f64)> {
         Snapshot {
             state: FmuState::StepComplete,
-            start_time: 0.0,
+            clock: Clock {
+                start: 0.5,
+                samples: 12,
+                time: 0.512,
+            },
             built: true,
             values: Values {
                 real: vec![1.5, -2.0],
@@ -150,8 +159,30 @@ mod tests {
         }
         assert!(decode::<(u64, f64)>(&blob, "{other}", 1).is_err());
         assert!(decode::<(u64, f64)>(&blob, "{guid}", 2).is_err());
+        // Another FMU's blob is named as such even if its model state version
+        // differs too.
+        let err = decode::<(u64, f64)>(&blob, "{other}", 2).unwrap_err();
+        assert!(err.contains("belongs to another FMU"), "{err}");
         let mut long = blob.clone();
         long.push(0);
         assert!(decode::<(u64, f64)>(&long, "{guid}", 1).is_err());
+    }
+
+    #[test]
+    fn a_blob_of_another_format_version_is_refused_even_if_well_formed() {
+        let blob = encode(&sample(), "{guid}", 1);
+        for version in [1u32, FORMAT_VERSION + 1] {
+            let mut old = blob[..blob.len() - 8].to_vec();
+            old[8..12].copy_from_slice(&version.to_le_bytes());
+            let sum = fnv1a_64(&old);
+            old.extend_from_slice(&sum.to_le_bytes());
+            let err = decode::<(u64, f64)>(&old, "{guid}", 1).unwrap_err();
+            assert!(
+                err.contains(&format!(
+                    "format version {version}, this FMU reads {FORMAT_VERSION}"
+                )),
+                "{err}"
+            );
+        }
     }
 }

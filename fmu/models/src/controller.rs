@@ -5,17 +5,19 @@
 //! communication point t_k the master sets `theta1`, `theta2`; fmi2GetReal(`tau1`)
 //! returns τ_k from the current estimates and those inputs
 //! ([`adrc::Controller::evaluate`]); fmi2DoStep(t_k, h) advances the observers
-//! with τ_k ([`adrc::Controller::step`]). A step h that is an integer multiple n
-//! of the sample period (within 1e-9 relative) runs n controller samples with the
-//! inputs held; any other h is fmi2Error. The controller's time is its sample
-//! index: t_k = startTime + [`adrc::sample_instant`](k, T_s).
+//! with τ_k ([`adrc::Controller::step`]). The model declares its sample period
+//! (`sample_time`) and makes one sample per [`Model::do_step`]; the `fmu-export`
+//! plumbing owns time: it counts the samples k, t_k = startTime +
+//! [`adrc::sample_instant`](k, T_s) (the same formula, in
+//! [`fmu_export::time::sample_instant`]), checks fmi2DoStep's arguments (with
+//! [`fmu_export::TIME_TOLERANCE`]) and runs the n samples of a step of n
+//! periods with the inputs held.
 
 use std::f64::consts::FRAC_PI_2;
 
 use adrc::interface::{Setup, Signal, Value, MEASUREMENTS, OUTPUTS, OUTPUT_COUNT, PARAMETERS};
 use adrc::{
-    sample_instant, Controller, ControllerConfig, ControllerError, ControllerState, Measurement, Schedule,
-    StepError,
+    Controller, ControllerConfig, ControllerError, ControllerState, Measurement, Schedule, StepError,
 };
 use fmu_export::{Model, ModelError, Unavailable, Values};
 use modeldesc::{Capabilities, DefaultExperiment, ModelDescription, Start, VarType, Variable};
@@ -25,8 +27,8 @@ use crate::units;
 
 pub use adrc::interface::{DISCRETISATIONS, MAX_SEGMENTS};
 
-/// Relative tolerance on the step size and the communication point (the one of the
-/// `fmu` plumbing).
+/// Relative tolerance of the time checks of fmi2DoStep (the one of the
+/// `fmu-export` plumbing, which owns time and does every check).
 pub use fmu_export::TIME_TOLERANCE;
 
 /// Value references, as the variable table ([`description`]) hands them out:
@@ -94,16 +96,20 @@ index k: t<sub>k</sub> = startTime + k &middot; sample_time, computed as in the 
 <li><code>fmi2GetReal(tau1)</code> then returns &tau;<sub>k</sub>, computed from the current estimates and those
 inputs (direct feedthrough); the other outputs belong to the same sample.</li>
 <li><code>fmi2DoStep(t<sub>k</sub>, h)</code> advances both observers with &tau;<sub>k</sub>. A step h that is an
-integer multiple n of <code>sample_time</code> (within 1e-9 relative) runs n controller samples with the
-inputs held; any other h is <code>fmi2Error</code> with a logged reason. So FMPy's default output interval
-(the default experiment's step size) works as it is.</li>
+integer multiple n of <code>sample_time</code> runs n controller samples with the inputs held (at most
+10<sup>7</sup> in one step); any other h is <code>fmi2Error</code> with a logged reason. So FMPy's default
+output interval (the default experiment's step size) works as it is.</li>
 </ol>
-<p>currentCommunicationPoint must equal the controller's t<sub>k</sub> within 1e-9 relative (at least
-1e-9 &middot; sample_time); otherwise <code>fmi2Error</code>. With a stopTime given to
-<code>fmi2SetupExperiment</code>, a step that would end past it (by more than 1e-9 relative) is
-<code>fmi2Error</code>, as FMI 2.0 requires. A non-finite input is refused: <code>fmi2GetReal</code> of an
-output depending on it and <code>fmi2DoStep</code> return <code>fmi2Error</code> with a message, and the state does not
-advance. Parameters take effect at <code>fmi2ExitInitializationMode</code>, where the controller is built; an
+<p>Time tolerance: a time point is accepted when it is within 1e-9 &middot; max(|t|, sample_time) of the
+sample grid (never more than sample_time/4). currentCommunicationPoint must be the controller's
+t<sub>k</sub> so; the end t + h of a step must be a later sample t<sub>k+n</sub> so (the step size itself
+is not compared with n &middot; sample_time: a master summing its steps in floating point, like
+FMUComplianceChecker, whose last step to 50 s is 0.0010000000258 s, is accepted); otherwise
+<code>fmi2Error</code>. With a stopTime given to <code>fmi2SetupExperiment</code>, a step that would end past
+it (by more than that tolerance) is <code>fmi2Error</code>, as FMI 2.0 requires. A non-finite input is
+refused: <code>fmi2GetReal</code> of an output depending on it and <code>fmi2DoStep</code> return
+<code>fmi2Error</code> with a message, and the state does not advance (a step of n samples is undone as a
+whole). Parameters take effect at <code>fmi2ExitInitializationMode</code>, where the controller is built; an
 invalid value is <code>fmi2Error</code> with a message naming the variable.</p>
 <p><code>torque_limit</code> = 0 means no limit. The schedule is f* = <code>schedule_initial</code> until the first of
 the <code>schedule_segments</code> rest-to-rest moves <code>segmentI_start</code>..<code>segmentI_end</code> to
@@ -226,12 +232,12 @@ fn step_error(e: StepError) -> ModelError {
     })
 }
 
-/// The built controller and what it needs from the FMI side.
+/// The built controller and what it needs from the FMI side (not the time: the
+/// plumbing keeps it).
 #[derive(Debug, Clone)]
 struct Running {
     controller: Controller,
     external_reference: bool,
-    start_time: f64,
 }
 
 /// The `PendubotADRC` model: nothing until initialised, then an
@@ -274,15 +280,20 @@ impl Model for AdrcModel {
         Self::default()
     }
 
-    fn initialize(&mut self, values: &Values, start_time: f64) -> Result<(), ModelError> {
+    fn initialize(&mut self, values: &Values) -> Result<(), ModelError> {
         let (config, schedule, external_reference) = config_from(values)?;
         let controller = Controller::new(&config, schedule).map_err(build_error)?;
         self.running = Some(Running {
             controller,
             external_reference,
-            start_time,
         });
         Ok(())
+    }
+
+    /// `sample_time`: the plumbing steps the controller one sample at a time.
+    #[inline]
+    fn sample_period(&self) -> Option<f64> {
+        self.running.as_ref().map(|r| r.controller.config().sample_time)
     }
 
     #[inline]
@@ -318,46 +329,22 @@ impl Model for AdrcModel {
         Ok(())
     }
 
+    /// One controller sample with τ_k, the inputs as set (the plumbing has
+    /// checked that `_h` is the sample period and the time is t_k). On error
+    /// nothing changes.
     #[inline]
-    fn do_step(&mut self, values: &Values, t: f64, h: f64) -> Result<(), ModelError> {
+    fn do_step(&mut self, values: &Values, _h: f64) -> Result<(), ModelError> {
         let run = self
             .running
             .as_mut()
             .ok_or_else(|| ModelError("the controller is not built".into()))?;
-        let ts = run.controller.config().sample_time;
-        let k = run.controller.sample_index();
-        let expected = run.start_time + sample_instant(k, ts);
-        if (t - expected).abs().is_nan() || (t - expected).abs() > TIME_TOLERANCE * expected.abs().max(ts) {
-            return Err(ModelError(format!(
-                "currentCommunicationPoint {t} is not the controller's time t_k = {expected} s (sample k = {k})"
-            )));
-        }
-        let n = (h / ts).round();
-        if !(h.is_finite() && n >= 1.0 && (h - n * ts).abs() <= TIME_TOLERANCE * h) {
-            return Err(ModelError(format!(
-                "communicationStepSize {h} is not a positive integer multiple of the sample period {ts} s"
-            )));
-        }
         let (m, f_ref, f_ref_ddot) = inputs(values);
-        let saved = *run.controller.state();
-        for _ in 0..n as u64 {
-            let result = if run.external_reference {
-                run.controller.step_with_reference(m, f_ref, f_ref_ddot)
-            } else {
-                run.controller.step(m)
-            };
-            if let Err(e) = result {
-                run.controller.set_state(saved).expect("a state it had");
-                return Err(step_error(e));
-            }
-        }
-        Ok(())
-    }
-
-    fn time(&self) -> f64 {
-        self.running
-            .as_ref()
-            .map_or(0.0, |r| r.start_time + r.controller.time())
+        let result = if run.external_reference {
+            run.controller.step_with_reference(m, f_ref, f_ref_ddot)
+        } else {
+            run.controller.step(m)
+        };
+        result.map(|_| ()).map_err(step_error)
     }
 
     fn save(&self) -> Self::State {
@@ -480,5 +467,39 @@ mod tests {
             assert_eq!(variable_for_key(key), name);
             assert!(description().by_name(name).is_some(), "{name}");
         }
+    }
+
+    #[test]
+    fn the_model_declares_its_sample_period_and_steps_one_sample() {
+        let md = description();
+        let mut values = Values::start(&md);
+        let mut model = AdrcModel::new();
+        assert_eq!(model.sample_period(), None, "not built");
+        let ts = md.by_name("sample_time").unwrap().value_reference as usize;
+        values.real[ts] = 2e-3;
+        model.initialize(&values).unwrap();
+        assert_eq!(model.sample_period(), Some(2e-3));
+        values.real[vr::THETA1 as usize] = 1.6;
+        let config = ControllerConfig {
+            sample_time: 2e-3,
+            ..ControllerConfig::default()
+        };
+        let mut reference = Controller::new(&config, Schedule::paper(&config.model.betas())).unwrap();
+        let m = Measurement {
+            theta1: 1.6,
+            theta2: 0.0,
+        };
+        for k in 1..=3 {
+            model.do_step(&values, 2e-3).unwrap();
+            reference.step(m).unwrap();
+            assert_eq!(model.save(), Some(*reference.state()), "sample {k}");
+            assert_eq!(reference.state().sample, k);
+        }
+        // A sample that fails changes nothing.
+        let before = model.save();
+        values.real[vr::THETA2 as usize] = f64::INFINITY;
+        let err = model.do_step(&values, 2e-3).unwrap_err();
+        assert!(err.0.contains("`theta2` is not finite"), "{}", err.0);
+        assert_eq!(model.save(), before);
     }
 }

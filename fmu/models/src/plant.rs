@@ -1,7 +1,10 @@
 //! `PendubotPlant`: the bundled Pendubot of the `plant` crate as an FMI 2.0
 //! Co-Simulation model. fmi2DoStep(t, h) integrates model (1) over h with the
 //! inputs held, by [`plant::Plant::advance`] (RK4 with `substeps` sub-steps), so a
-//! master stepping it at 1 ms reproduces `pendubot run` to the bit.
+//! master stepping it at 1 ms reproduces `pendubot run` to the bit. It has no
+//! fixed sample period: the `fmu-export` plumbing, which owns time, checks the
+//! communication point and the step (with [`fmu_export::TIME_TOLERANCE`]) and
+//! keeps the time, t + h after each step.
 
 use fmu_export::{Model, ModelError, Unavailable, Values};
 use modeldesc::{Capabilities, DefaultExperiment, ModelDescription};
@@ -11,8 +14,8 @@ use plant::{Plant, PlantConfig};
 use crate::table::{self, VariableTable};
 use crate::units;
 
-/// Relative tolerance on the step size and the communication point (the one of the
-/// `fmu` plumbing).
+/// Relative tolerance of the time checks of fmi2DoStep (the one of the
+/// `fmu-export` plumbing, which owns time and does every check).
 pub use fmu_export::TIME_TOLERANCE;
 
 /// Value references, as the variable table ([`description`]) hands them out from
@@ -35,11 +38,12 @@ pub const SEMANTICS: &str = r#"<h2>Semantics</h2>
 Coulomb friction). <code>fmi2DoStep(t, h)</code> integrates it over h with classical RK4 in
 <code>substeps</code> sub-steps, the inputs <code>tau1</code> (through the actuator's <code>torque_limit</code>,
 0: none) and <code>tau2_disturbance</code> held over the step: the integrator of the project's plant crate,
-so that a master stepping at 1 ms reproduces <code>pendubot run</code> to the bit. Any h &gt; 0 is accepted;
-currentCommunicationPoint must be the plant's time (startTime plus the steps so far, within 1e-9
-relative), and a step may not end past the stopTime of <code>fmi2SetupExperiment</code>, if one is given
-(1e-9 relative). The outputs are the state after the last step and its total energy; they do not depend
-on the inputs directly.</p>
+so that a master stepping at 1 ms reproduces <code>pendubot run</code> to the bit. Any finite h &gt; 0 is
+accepted, in one step; currentCommunicationPoint must be the plant's time (startTime, then t + h of the
+last step), and a step may not end past the stopTime of <code>fmi2SetupExperiment</code>, if one is given.
+Time tolerance: a time point is accepted when it is within 1e-9 &middot; max(|t|, h) of the plant's time
+(or of stopTime), never more than h/4. The outputs are the state after the last step and its total
+energy; they do not depend on the inputs directly.</p>
 <p>With the controller FMU PendubotADRC, in the order of its lockstep semantics, at each t_k: read
 <code>theta1</code>, <code>theta2</code> here and set them there; get <code>tau1</code> there and set it here
 (with the disturbance); then step both.</p>
@@ -102,22 +106,24 @@ pub fn config_from(values: &Values) -> Result<PlantConfig, ModelError> {
 #[derive(Debug, Clone)]
 struct Running {
     plant: Plant,
-    time: f64,
 }
 
 /// The `PendubotPlant` model: nothing until initialised, then a
-/// [`plant::Plant`] and its time.
+/// [`plant::Plant`] (its time is the plumbing's).
 #[derive(Debug, Default)]
 pub struct PlantModel {
     running: Option<Running>,
 }
 
-/// The dynamic state saved in an FMU state: [θ1, θ2, θ̇1, θ̇2] and the time.
-pub type PlantState = Option<([f64; 4], f64)>;
+/// The dynamic state saved in an FMU state: [θ1, θ2, θ̇1, θ̇2] (the time is saved
+/// by the plumbing).
+pub type PlantState = Option<[f64; 4]>;
 
 impl Model for PlantModel {
     type State = PlantState;
-    const STATE_VERSION: u32 = 1;
+    /// 2: the time moved to the plumbing's part of the FMU state (version 1 was
+    /// the state and the time).
+    const STATE_VERSION: u32 = 2;
 
     fn description() -> ModelDescription {
         description()
@@ -127,14 +133,16 @@ impl Model for PlantModel {
         Self::default()
     }
 
-    fn initialize(&mut self, values: &Values, start_time: f64) -> Result<(), ModelError> {
+    fn initialize(&mut self, values: &Values) -> Result<(), ModelError> {
         let config = config_from(values)?;
         let plant = Plant::new(config).map_err(|e| ModelError(e.to_string()))?;
-        self.running = Some(Running {
-            plant,
-            time: start_time,
-        });
+        self.running = Some(Running { plant });
         Ok(())
+    }
+
+    /// None: any step h > 0 is integrated in one [`Model::do_step`].
+    fn sample_period(&self) -> Option<f64> {
+        None
     }
 
     fn calculate_outputs(&mut self, values: &mut Values) -> Result<(), Unavailable> {
@@ -149,23 +157,13 @@ impl Model for PlantModel {
         Ok(())
     }
 
-    fn do_step(&mut self, values: &Values, t: f64, h: f64) -> Result<(), ModelError> {
+    /// Integrates over `h` (positive and finite: the plumbing has checked it, and
+    /// the time) with the inputs held. On error nothing changes.
+    fn do_step(&mut self, values: &Values, h: f64) -> Result<(), ModelError> {
         let run = self
             .running
             .as_mut()
             .ok_or_else(|| ModelError("the plant is not built".into()))?;
-        let off = (t - run.time).abs();
-        if off.is_nan() || off > TIME_TOLERANCE * run.time.abs().max(h.abs()).max(1e-9) {
-            return Err(ModelError(format!(
-                "currentCommunicationPoint {t} is not the plant's time {} s",
-                run.time
-            )));
-        }
-        if !h.is_finite() || h <= 0.0 {
-            return Err(ModelError(format!(
-                "communicationStepSize {h} must be positive and finite"
-            )));
-        }
         let tau1 = values.real[vr::TAU1 as usize];
         let tau2 = values.real[vr::TAU2_DISTURBANCE as usize];
         for (name, v) in [("tau1", tau1), ("tau2_disturbance", tau2)] {
@@ -180,29 +178,23 @@ impl Model for PlantModel {
         if !run.plant.state().iter().all(|v| v.is_finite()) {
             run.plant.set_state(before);
             return Err(ModelError(format!(
-                "the step from t = {t} s over {h} s makes the state non-finite; the state does not advance"
+                "the step over {h} s makes the state non-finite; the state does not advance"
             )));
         }
-        run.time = t + h;
         Ok(())
     }
 
-    fn time(&self) -> f64 {
-        self.running.as_ref().map_or(0.0, |r| r.time)
-    }
-
     fn save(&self) -> Self::State {
-        self.running.as_ref().map(|r| (*r.plant.state(), r.time))
+        self.running.as_ref().map(|r| *r.plant.state())
     }
 
     fn restore(&mut self, _values: &Values, state: &Self::State) -> Result<(), ModelError> {
         match (self.running.as_mut(), state) {
-            (Some(run), Some((x, time))) => {
-                if !(x.iter().all(|v| v.is_finite()) && time.is_finite()) {
+            (Some(run), Some(x)) => {
+                if !x.iter().all(|v| v.is_finite()) {
                     return Err(ModelError("the FMU state is not finite".into()));
                 }
                 run.plant.set_state(*x);
-                run.time = *time;
                 Ok(())
             }
             (None, None) => Ok(()),
@@ -261,5 +253,33 @@ mod tests {
         let mut v = Values::start(&md);
         v.integer[vr_of("substeps")] = -1;
         assert!(config_from(&v).unwrap_err().0.contains("`substeps`"));
+    }
+
+    #[test]
+    fn the_model_takes_any_step_whole_and_keeps_no_time() {
+        let md = description();
+        let mut values = Values::start(&md);
+        let mut model = PlantModel::new();
+        model.initialize(&values).unwrap();
+        assert_eq!(model.sample_period(), None);
+        let mut reference = Plant::new(PlantConfig::default()).unwrap();
+        values.real[vr::TAU1 as usize] = 0.2;
+        for h in [1e-3, 0.5e-3, 0.0123] {
+            model.do_step(&values, h).unwrap();
+            reference.advance(0.2, 0.0, h);
+            assert_eq!(model.save(), Some(*reference.state()), "{h}");
+        }
+        // A step that fails changes nothing.
+        let before = model.save();
+        values.real[vr::TAU2_DISTURBANCE as usize] = f64::NAN;
+        let err = model.do_step(&values, 1e-3).unwrap_err();
+        assert!(err.0.contains("`tau2_disturbance` is not finite"), "{}", err.0);
+        assert_eq!(model.save(), before);
+        // The state round trip (the time is the plumbing's).
+        let mut other = PlantModel::new();
+        other.initialize(&values).unwrap();
+        other.restore(&values, &before).unwrap();
+        assert_eq!(other.save(), before);
+        assert!(other.restore(&values, &None).is_err());
     }
 }

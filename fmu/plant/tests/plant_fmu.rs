@@ -1,19 +1,12 @@
 //! The plant FMU through its C ABI steps exactly as the plant crate does.
 
-use std::sync::OnceLock;
+mod common;
 
 use fmu_import::Fmu;
 use plant::{Friction, Plant, PlantConfig};
 
 fn fmu_dir() -> &'static std::path::Path {
-    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
-    DIR.get_or_init(|| {
-        let deps = std::env::current_exe().unwrap().parent().unwrap().to_owned();
-        let so = deps.join("libPendubotPlant.so");
-        let md = fmu_models::plant::description();
-        fmu_import::unpacked_from_library(&modeldesc::xml::write(&md), md.model_identifier, &so).unwrap()
-    })
-    .path()
+    common::fmu_dir()
 }
 
 #[test]
@@ -102,4 +95,43 @@ fn non_finite_inputs_and_bad_parameters_are_refused() {
     c.set_integer(&[fmu.integer_vr("substeps").unwrap()], &[1000])
         .unwrap();
     c.exit_initialization_mode().unwrap();
+}
+
+#[test]
+fn any_positive_step_is_taken_whole_and_the_time_is_t_plus_h() {
+    let fmu = Fmu::load(fmu_dir()).unwrap();
+    let mut c = fmu.instantiate("variable", false).unwrap();
+    c.setup_experiment(1.0, None).unwrap();
+    c.enter_initialization_mode().unwrap();
+    c.exit_initialization_mode().unwrap();
+    let mut reference = Plant::new(PlantConfig::default()).unwrap();
+    let tau1 = fmu.real_vr("tau1").unwrap();
+    let outputs: Vec<u32> = ["theta1", "theta2", "omega1", "omega2"]
+        .iter()
+        .map(|n| fmu.real_vr(n).unwrap())
+        .collect();
+    let mut t = 1.0;
+    for (i, h) in [1e-3, 0.5e-3, 1.5e-3, 0.0123, 1e-3 * (1.0 + 1e-6)]
+        .into_iter()
+        .enumerate()
+    {
+        let u = 0.1 * (i as f64 + 1.0);
+        c.set_real(&[tau1], &[u]).unwrap();
+        c.do_step(t, h).unwrap();
+        reference.advance(u, 0.0, h);
+        t += h;
+        let mut y = [0.0; 4];
+        c.get_real(&outputs, &mut y).unwrap();
+        assert_eq!(
+            y.map(f64::to_bits),
+            reference.state().map(f64::to_bits),
+            "h = {h}"
+        );
+        assert_eq!(
+            fmu_export::conformance::last_successful_time(&c)
+                .unwrap()
+                .to_bits(),
+            t.to_bits()
+        );
+    }
 }

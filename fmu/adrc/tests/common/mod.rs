@@ -1,24 +1,19 @@
 //! The FMU under test: this package's cdylib (built by cargo before the tests)
 //! laid out as an unpacked FMU with the generated modelDescription.xml.
 
+#![allow(dead_code)]
+
 use std::path::PathBuf;
 use std::sync::{Arc, OnceLock};
 
+use fmu_export::conformance::{built_library, Subject};
 use fmu_import::Fmu;
 
 /// The unpacked FMU directory (made once per test binary).
 pub fn fmu_dir() -> &'static PathBuf {
     static DIR: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
     &DIR.get_or_init(|| {
-        let exe = std::env::current_exe().unwrap();
-        let deps = exe.parent().unwrap();
-        let so = [
-            deps.join("libPendubotADRC.so"),
-            deps.join("../libPendubotADRC.so"),
-        ]
-        .into_iter()
-        .find(|p| p.exists())
-        .expect("libPendubotADRC.so next to the test binary");
+        let so = built_library("PendubotADRC");
         let md = fmu_models::controller::description();
         let dir =
             fmu_import::unpacked_from_library(&modeldesc::xml::write(&md), md.model_identifier, &so).unwrap();
@@ -31,4 +26,10 @@ pub fn fmu_dir() -> &'static PathBuf {
 /// The FMU, loaded through its C ABI.
 pub fn fmu() -> Arc<Fmu> {
     Fmu::load(fmu_dir()).unwrap()
+}
+
+/// The controller FMU for the plumbing's conformance suite: besides what every
+/// FMU refuses, it refuses steps that are not a multiple of its 1 ms period.
+pub fn subject() -> Subject {
+    Subject::new(fmu()).refusing_steps(&[0.5e-3, 1.5e-3, 1e-3 * (1.0 + 1e-6)])
 }
