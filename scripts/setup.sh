@@ -2,7 +2,8 @@
 # Installs what the project needs on a fresh Debian machine, and nothing twice:
 #   - the Debian packages of scripts/apt-packages.txt that are missing;
 #   - the Python virtual environment .venv with tests/python/requirements.txt
-#     (re-installed only when that file changes).
+#     (re-installed only when that file changes);
+#   - the cargo tools the tests and the FMU packaging use.
 # Safe to run any number of times; needs no standard input.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -44,10 +45,15 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want_hash" ]; then
   echo "$want_hash" > "$stamp"
 fi
 
-# --- cargo tools -----------------------------------------------------------
-# cargo-machete: scripts/test.sh fails on a dependency no crate uses. Pinned.
-machete_version=0.9.2
-if ! cargo machete --version 2>/dev/null | grep -qF "$machete_version"; then
-  echo "setup: installing cargo-machete $machete_version"
-  cargo install --quiet --locked cargo-machete --version "$machete_version" </dev/null
-fi
+# --- cargo tools (crates.io, pinned) --------------------------------------
+# cargo-machete: scripts/test.sh fails on a dependency no crate uses.
+# cargo-zigbuild: fmu-package builds the FMUs' libraries for glibc 2.17 with zig
+# (PyPI's ziglang, in the virtual environment above).
+install_cargo_tool() { # crate version binary
+  if ! "$3" --version 2>/dev/null | grep -qF "$2"; then
+    echo "setup: installing $1 $2"
+    cargo install --quiet --locked "$1" --version "$2" </dev/null
+  fi
+}
+install_cargo_tool cargo-machete 0.9.2 cargo-machete
+install_cargo_tool cargo-zigbuild 0.25.0 cargo-zigbuild

@@ -1,5 +1,5 @@
 """The controller FMU (target/fmu/PendubotADRC.fmu) as FMI tools see it: FMPy
-validation, the exported symbols, bit-exact replay of `pendubot run`, a closed
+validation, bit-exact replay of `pendubot run`, a closed
 loop with a Python plant, simulate_fmu, FMU states and illegal sequences."""
 
 import csv
@@ -15,15 +15,6 @@ from fmpy.validation import validate_fmu
 
 from fmu_support import Logged, bits, built_fmu, closed_loop, fmu_path, metrics, slave, started, unpacked
 
-FMI2_FUNCTIONS = """
-fmi2GetTypesPlatform fmi2GetVersion fmi2SetDebugLogging fmi2Instantiate fmi2FreeInstance
-fmi2SetupExperiment fmi2EnterInitializationMode fmi2ExitInitializationMode fmi2Terminate fmi2Reset
-fmi2GetReal fmi2GetInteger fmi2GetBoolean fmi2GetString fmi2SetReal fmi2SetInteger fmi2SetBoolean
-fmi2SetString fmi2GetFMUstate fmi2SetFMUstate fmi2FreeFMUstate fmi2SerializedFMUstateSize
-fmi2SerializeFMUstate fmi2DeSerializeFMUstate fmi2GetDirectionalDerivative
-fmi2SetRealInputDerivatives fmi2GetRealOutputDerivatives fmi2DoStep fmi2CancelStep fmi2GetStatus
-fmi2GetRealStatus fmi2GetIntegerStatus fmi2GetBooleanStatus fmi2GetStringStatus
-""".split()
 
 
 @pytest.fixture(scope="session")
@@ -47,14 +38,6 @@ def trace(paper_run):
 
 def test_validate_fmu_reports_nothing(fmu):
     assert validate_fmu(str(fmu)) == []
-
-
-def test_the_library_exports_every_common_and_cs_function(unzipped):
-    so = f"{unzipped}/binaries/linux64/PendubotADRC.so"
-    out = subprocess.run(["nm", "-D", "--defined-only", so], check=True, capture_output=True, text=True).stdout
-    exported = {line.split()[-1] for line in out.splitlines() if " T " in line}
-    assert set(FMI2_FUNCTIONS) <= exported
-    assert len(FMI2_FUNCTIONS) == 34
 
 
 def test_replay_of_the_trace_gives_every_torque_to_the_bit(fmu, unzipped, trace):

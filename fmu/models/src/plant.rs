@@ -82,7 +82,8 @@ pub fn description() -> ModelDescription {
         log_categories: fmu_export::LOG_CATEGORIES.to_vec(),
         default_experiment: DefaultExperiment {
             start_time: 0.0,
-            stop_time: 10.0,
+            // The paper's experiment, as the controller FMU's.
+            stop_time: 50.0,
             step_size: 0.001,
         },
         capabilities: Capabilities {

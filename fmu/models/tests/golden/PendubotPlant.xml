@@ -35,7 +35,7 @@
     <Category name="logStatusWarning" description="Warnings (follows loggingOn)"/>
     <Category name="logCalls" description="Every fmi2 function call (follows loggingOn)"/>
   </LogCategories>
-  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.001"/>
+  <DefaultExperiment startTime="0.0" stopTime="50.0" stepSize="0.001"/>
   <ModelVariables>
     <!-- index 1 -->
     <ScalarVariable name="tau1" valueReference="0" causality="input" variability="continuous" description="Torque on joint 1, held over the step">
