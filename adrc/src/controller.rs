@@ -94,6 +94,18 @@ impl ControllerState {
     };
 }
 
+/// Sample k's signals, computed by [`Controller::prepare`] and not yet applied:
+/// what [`Controller::commit`] advances the observers with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PendingSample {
+    /// The signals of the sample (τ_k and the rest).
+    pub sample: Sample,
+    /// e_f2 of (26), the ESO's input.
+    e_f2: f64,
+    /// The sample index k it was computed at.
+    index: u64,
+}
+
 /// The flatness-based cascade-ESO ADRC of the paper.
 #[derive(Debug, Clone)]
 pub struct Controller {
@@ -257,7 +269,45 @@ impl Controller {
         f_ref: f64,
         f_ref_ddot: f64,
     ) -> Result<Sample, StepError> {
+        let pending = self.prepare_with_reference(m, f_ref, f_ref_ddot)?;
+        self.commit(&pending)
+    }
+
+    /// The first half of [`Self::step`]: sample k's signals from the current
+    /// estimates, nothing advanced. [`Self::commit`] then advances the observers
+    /// exactly as `step` would have, so a caller that needs τ_k before it decides
+    /// to advance (the FMU's fmi2GetReal, then fmi2DoStep) computes it once.
+    pub fn prepare(&self, m: Measurement) -> Result<PendingSample, StepError> {
+        let r = self.scheduled_reference();
+        self.prepare_with_reference(m, r.value(), r.second_derivative())
+    }
+
+    /// As [`Self::prepare`], with f*(t_k) and f̈*(t_k) given by the caller.
+    pub fn prepare_with_reference(
+        &self,
+        m: Measurement,
+        f_ref: f64,
+        f_ref_ddot: f64,
+    ) -> Result<PendingSample, StepError> {
         let (sample, e_f2) = self.compute(m, f_ref, f_ref_ddot)?;
+        Ok(PendingSample {
+            sample,
+            e_f2,
+            index: self.state.sample,
+        })
+    }
+
+    /// The second half of [`Self::step`]: both observers advanced with the
+    /// prepared sample's τ_k. Refused, changing nothing, if the controller is no
+    /// longer at the sample it was prepared at.
+    pub fn commit(&mut self, pending: &PendingSample) -> Result<Sample, StepError> {
+        if pending.index != self.state.sample {
+            return Err(StepError::StaleSample {
+                prepared: pending.index,
+                current: self.state.sample,
+            });
+        }
+        let PendingSample { sample, e_f2, .. } = *pending;
         let h = self.config.sample_time;
         match &self.zoh {
             None => {

@@ -751,11 +751,13 @@ mod tests {
 
     #[test]
     fn values_round_trip() {
-        let mut setup = Setup::default();
+        let mut setup = Setup {
+            schedule: Schedule::constant(0.1),
+            ..Setup::default()
+        };
         setup.config.eso.alpha1 = 5.0;
         setup.config.torque_limit = Some(0.7);
         setup.config.discretisation = Discretisation::ZeroOrderHold;
-        setup.schedule = Schedule::constant(0.1);
         let values = parameter_values(&setup).unwrap();
         let back = setup_from(|p| values.iter().find(|(q, _)| q.name == p.name).unwrap().1).unwrap();
         assert_eq!(back, setup);
@@ -779,16 +781,18 @@ mod tests {
     #[test]
     fn the_declared_ranges_are_the_checks() {
         // Eight segments in use, so that every segment row is checked.
-        let mut full = Setup::default();
-        full.schedule = Schedule {
-            initial: 0.0,
-            segments: (0..MAX_SEGMENTS)
-                .map(|i| Segment {
-                    start: i as f64,
-                    end: i as f64 + 0.5,
-                    target: 0.01,
-                })
-                .collect(),
+        let full = Setup {
+            schedule: Schedule {
+                initial: 0.0,
+                segments: (0..MAX_SEGMENTS)
+                    .map(|i| Segment {
+                        start: i as f64,
+                        end: i as f64 + 0.5,
+                        target: 0.01,
+                    })
+                    .collect(),
+            },
+            ..Setup::default()
         };
         crate::Controller::new(&full.config, full.schedule.clone()).unwrap();
         for p in &PARAMETERS {

@@ -38,7 +38,8 @@ pub mod trajectory;
 
 pub use control::{ControlGains, ControlTuning};
 pub use controller::{
-    sample_instant, Controller, ControllerConfig, ControllerState, Discretisation, Measurement, Sample,
+    sample_instant, Controller, ControllerConfig, ControllerState, Discretisation, Measurement,
+    PendingSample, Sample,
 };
 pub use cra::CraPolynomial;
 pub use linearization::Linearization;
@@ -89,7 +90,6 @@ impl ConfigError {
     }
 }
 
-
 /// The model cannot be linearised into a flat system.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ModelError {
@@ -137,6 +137,14 @@ pub enum StepError {
     /// The control law gave a non-finite torque (the estimates have diverged).
     #[error("the control law produced a non-finite torque; no torque is applied")]
     NonFiniteTorque,
+    /// A sample prepared at another sample index was committed.
+    #[error("the sample was prepared at sample {prepared}, the controller is at {current}")]
+    StaleSample {
+        /// The index it was prepared at.
+        prepared: u64,
+        /// The controller's index.
+        current: u64,
+    },
     /// A state handed to `set_state` is not one this controller can take.
     #[error("the controller state is not finite or does not fit this controller's ESO order")]
     InvalidState,

@@ -254,3 +254,39 @@ fn closed_loop_on_the_linearised_plant_tracks_the_schedule() {
     );
     assert!(last_error.abs() < 1e-4, "final error {last_error}");
 }
+
+/// `prepare` then `commit` is `step`, to the bit, and a prepared sample that is
+/// no longer the controller's is refused without changing anything.
+#[test]
+fn prepare_then_commit_is_step() {
+    let config = ControllerConfig::default();
+    let schedule = Schedule::paper(&config.model.betas());
+    let mut stepped = Controller::new(&config, schedule.clone()).unwrap();
+    let mut split = Controller::new(&config, schedule).unwrap();
+    for k in 0..5000u64 {
+        let m = Measurement {
+            theta1: std::f64::consts::FRAC_PI_2 + 0.02 * (k as f64 * 1e-3).sin(),
+            theta2: -0.01 * (k as f64 * 2e-3).cos(),
+        };
+        let want = stepped.step(m).unwrap();
+        let pending = split.prepare(m).unwrap();
+        assert_eq!(
+            pending.sample.to_array().map(f64::to_bits),
+            want.to_array().map(f64::to_bits)
+        );
+        let got = split.commit(&pending).unwrap();
+        assert_eq!(
+            got.to_array().map(f64::to_bits),
+            want.to_array().map(f64::to_bits)
+        );
+        assert_eq!(split.state(), stepped.state());
+        if k == 100 {
+            let state = *split.state();
+            assert!(matches!(
+                split.commit(&pending),
+                Err(adrc::StepError::StaleSample { .. })
+            ));
+            assert_eq!(*split.state(), state);
+        }
+    }
+}

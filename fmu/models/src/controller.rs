@@ -17,7 +17,8 @@ use std::f64::consts::FRAC_PI_2;
 
 use adrc::interface::{Setup, Signal, Value, MEASUREMENTS, OUTPUTS, OUTPUT_COUNT, PARAMETERS};
 use adrc::{
-    Controller, ControllerConfig, ControllerError, ControllerState, Measurement, Schedule, StepError,
+    Controller, ControllerConfig, ControllerError, ControllerState, Measurement, PendingSample, Schedule,
+    StepError,
 };
 use fmu_export::{Model, ModelError, Unavailable, Values};
 use modeldesc::{Capabilities, DefaultExperiment, ModelDescription, Start, VarType, Variable};
@@ -238,6 +239,37 @@ fn step_error(e: StepError) -> ModelError {
 struct Running {
     controller: Controller,
     external_reference: bool,
+    /// The sample the outputs were computed from, with the inputs it was computed
+    /// for: fmi2DoStep at the same sample with the same inputs commits it instead
+    /// of computing τ_k a second time (bit-identical: the same arithmetic, once).
+    pending: Option<(Inputs, PendingSample)>,
+}
+
+/// The Real inputs a sample depends on, by their bits.
+type Inputs = [u64; 4];
+
+fn input_bits(values: &Values) -> Inputs {
+    let r = &values.real;
+    [
+        vr::THETA1,
+        vr::THETA2,
+        vr::FLAT_REFERENCE_IN,
+        vr::FLAT_REFERENCE_DDOT_IN,
+    ]
+    .map(|v| r[v as usize].to_bits())
+}
+
+impl Running {
+    /// Sample k's signals for the inputs in `values`, nothing advanced.
+    #[inline]
+    fn prepare(&self, values: &Values) -> Result<PendingSample, StepError> {
+        let (m, f_ref, f_ref_ddot) = inputs(values);
+        if self.external_reference {
+            self.controller.prepare_with_reference(m, f_ref, f_ref_ddot)
+        } else {
+            self.controller.prepare(m)
+        }
+    }
 }
 
 /// The `PendubotADRC` model: nothing until initialised, then an
@@ -245,14 +277,6 @@ struct Running {
 #[derive(Debug, Default)]
 pub struct AdrcModel {
     running: Option<Running>,
-}
-
-impl AdrcModel {
-    fn running(&self) -> Result<&Running, ModelError> {
-        self.running
-            .as_ref()
-            .ok_or_else(|| ModelError("the controller is not built".into()))
-    }
 }
 
 #[inline]
@@ -286,6 +310,7 @@ impl Model for AdrcModel {
         self.running = Some(Running {
             controller,
             external_reference,
+            pending: None,
         });
         Ok(())
     }
@@ -299,19 +324,21 @@ impl Model for AdrcModel {
     #[inline]
     fn calculate_outputs(&mut self, values: &mut Values) -> Result<(), Unavailable> {
         const DEPENDENT: [u32; 4] = [vr::TAU1, vr::FLAT_OUTPUT, vr::FLAT_REFERENCE, vr::TRACKING_ERROR];
-        let run = self.running().map_err(|e| Unavailable {
-            message: e.0,
-            outputs: [&DEPENDENT[..], &[vr::DISTURBANCE_ESTIMATE]].concat(),
-        })?;
-        let (m, f_ref, f_ref_ddot) = inputs(values);
-        let result = if run.external_reference {
-            run.controller.evaluate_with_reference(m, f_ref, f_ref_ddot)
-        } else {
-            run.controller.evaluate(m)
+        let Some(run) = self.running.as_mut() else {
+            return Err(Unavailable {
+                message: "the controller is not built".into(),
+                outputs: [&DEPENDENT[..], &[vr::DISTURBANCE_ESTIMATE]].concat(),
+            });
         };
+        run.pending = None;
+        let result = run.prepare(values);
+        let key = input_bits(values);
         let r = &mut values.real;
         let sample = match result {
-            Ok(sample) => sample,
+            Ok(pending) => {
+                run.pending = Some((key, pending));
+                pending.sample
+            }
             Err(e) => {
                 // ẑ1 is the state's, whatever the inputs; the others are not given.
                 r[vr::DISTURBANCE_ESTIMATE as usize] = run.controller.state().eso[2];
@@ -338,13 +365,13 @@ impl Model for AdrcModel {
             .running
             .as_mut()
             .ok_or_else(|| ModelError("the controller is not built".into()))?;
-        let (m, f_ref, f_ref_ddot) = inputs(values);
-        let result = if run.external_reference {
-            run.controller.step_with_reference(m, f_ref, f_ref_ddot)
-        } else {
-            run.controller.step(m)
+        let pending = match run.pending.take() {
+            // The outputs of this sample were read: advance with what they were
+            // computed from, if the inputs are still those.
+            Some((key, pending)) if key == input_bits(values) => pending,
+            _ => run.prepare(values).map_err(step_error)?,
         };
-        result.map(|_| ()).map_err(step_error)
+        run.controller.commit(&pending).map(|_| ()).map_err(step_error)
     }
 
     fn save(&self) -> Self::State {
@@ -356,6 +383,7 @@ impl Model for AdrcModel {
             (Some(run), Some(s)) => run
                 .controller
                 .set_state(*s)
+                .inspect(|_| run.pending = None)
                 .map_err(|e| ModelError(format!("the FMU state is not one of this controller: {e}"))),
             (None, None) => Ok(()),
             _ => Err(ModelError(
