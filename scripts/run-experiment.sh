@@ -5,4 +5,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-cargo run --release --locked -q -p pendubot-cli --bin pendubot -- run "$@"
+# Without the service clients (pendubot-cli's feature `service`, zenoh and iceoryx2),
+# which this job does not use: the first build is much shorter. This target/release/
+# pendubot has no --controller zenoh|iceoryx2; `cargo build --release -p pendubot-cli`
+# (scripts/test.sh does) builds the one with them.
+cargo run --release --locked -q -p pendubot-cli --no-default-features --bin pendubot -- run "$@"

@@ -19,7 +19,7 @@ echo "== cargo doc"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked -q
 
 echo "== release build of the programs the Python tests run (pendubot, pendubot-adrc-service)"
-cargo build --release --locked -p pendubot-cli -p service --bins
+cargo build --release --locked -p pendubot-cli -p service-programs
 export ADRC_BIN_DIR="${CARGO_TARGET_DIR:-target}/release"
 echo "== FMUs: target/fmu/*.fmu (the Python tests load them)"
 cargo run --release --locked -q -p fmu-package

@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use anyhow::bail;
 use clap::{Args, ValueEnum};
 use lockstep::{ControllerLink, ExperimentConfig, InProcess};
 
@@ -13,8 +14,20 @@ pub enum ControllerKind {
     /// The controller FMU (PendubotADRC.fmu) through its C ABI, in lockstep.
     Fmu,
     /// A running `pendubot-adrc-service --transport zenoh` (network).
+    #[cfg_attr(
+        not(feature = "service"),
+        value(
+            help = "A running `pendubot-adrc-service --transport zenoh`: not in this build (feature `service`)"
+        )
+    )]
     Zenoh,
     /// A running `pendubot-adrc-service --transport iceoryx2` (same host, zero-copy).
+    #[cfg_attr(
+        not(feature = "service"),
+        value(
+            help = "A running `pendubot-adrc-service --transport iceoryx2`: not in this build (feature `service`)"
+        )
+    )]
     Iceoryx2,
 }
 
@@ -29,30 +42,42 @@ pub struct LinkArgs {
     #[arg(long, value_name = "PATH")]
     pub fmu: Option<PathBuf>,
     /// With `--controller zenoh|iceoryx2`: how to reach the service.
+    #[cfg(feature = "service")]
     #[command(flatten)]
     pub service: Box<crate::service_link::ServiceArgs>,
 }
 
+/// What `--controller zenoh|iceoryx2` says in a `pendubot` built without the
+/// feature `service`.
+#[cfg(not(feature = "service"))]
+pub const WITHOUT_SERVICE: &str = "this pendubot was built without the service clients (feature `service`)";
+
 /// Opens the link to the controller chosen on the command line.
-pub fn open(args: &LinkArgs, config: &ExperimentConfig) -> Result<Box<dyn ControllerLink>, String> {
+pub fn open(args: &LinkArgs, config: &ExperimentConfig) -> anyhow::Result<Box<dyn ControllerLink>> {
     match args.controller {
         ControllerKind::Inproc => {
             if let Some(path) = &args.fmu {
-                return Err(format!(
+                bail!(
                     "--fmu {} is only used with --controller fmu (the controller is inproc)",
                     path.display()
-                ));
+                );
             }
-            let controller = config.controller().map_err(|e| e.to_string())?;
-            Ok(Box::new(InProcess(controller)))
+            Ok(Box::new(InProcess(config.controller()?)))
         }
         ControllerKind::Fmu => {
             let path = args.fmu.clone().unwrap_or_else(default_fmu);
-            let link = fmu_import::ControllerFmu::open(&path, config).map_err(|e| e.to_string())?;
+            let link = fmu_import::ControllerFmu::open(&path, config).map_err(anyhow::Error::from_boxed)?;
             Ok(Box::new(link))
         }
+        #[cfg(feature = "service")]
         ControllerKind::Zenoh => Ok(Box::new(crate::service_link::zenoh(&args.service, config)?)),
+        #[cfg(feature = "service")]
         ControllerKind::Iceoryx2 => Ok(Box::new(crate::service_link::iceoryx2(&args.service, config)?)),
+        #[cfg(not(feature = "service"))]
+        kind @ (ControllerKind::Zenoh | ControllerKind::Iceoryx2) => {
+            let name = kind.to_possible_value().expect("no variant is skipped");
+            bail!("--controller {}: {WITHOUT_SERVICE}", name.get_name())
+        }
     }
 }
 
@@ -70,5 +95,25 @@ pub fn default_fmu() -> PathBuf {
     match beside_exe {
         Some(p) if p.exists() => p,
         _ => PathBuf::from("target").join(FILE),
+    }
+}
+
+#[cfg(all(test, not(feature = "service")))]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_service_controllers_are_a_clear_error_without_the_feature() {
+        for (kind, flag) in [
+            (ControllerKind::Zenoh, "zenoh"),
+            (ControllerKind::Iceoryx2, "iceoryx2"),
+        ] {
+            let args = LinkArgs {
+                controller: kind,
+                fmu: None,
+            };
+            let e = open(&args, &ExperimentConfig::default()).err().expect("an error");
+            assert_eq!(e.to_string(), format!("--controller {flag}: {WITHOUT_SERVICE}"));
+        }
     }
 }

@@ -6,6 +6,7 @@ mod config;
 mod link;
 mod output;
 mod plots;
+#[cfg(feature = "service")]
 mod service_link;
 
 use std::path::PathBuf;
@@ -67,16 +68,17 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(message) => {
-            eprintln!("pendubot: {message}");
+        Err(e) => {
+            // Every error names its cause in its own message: `{e}`, not the chain.
+            eprintln!("pendubot: {e}");
             ExitCode::FAILURE
         }
     }
 }
 
-fn run(args: &RunArgs) -> Result<(), String> {
+fn run(args: &RunArgs) -> anyhow::Result<()> {
     let mut experiment = match &args.config {
-        Some(path) => config::load(path)?,
+        Some(path) => config::load(path).map_err(anyhow::Error::msg)?,
         None => lockstep::ExperimentConfig::default(),
     };
     if let Some(duration) = args.duration {
@@ -86,12 +88,12 @@ fn run(args: &RunArgs) -> Result<(), String> {
         experiment.experiment.disturbances.clear();
     }
     // Every value is checked before anything runs or is written.
-    experiment.validate().map_err(|e| e.to_string())?;
+    experiment.validate()?;
 
     let mut link = link::open(&args.link, &experiment)?;
-    let result = lockstep::run(&experiment, link.as_mut()).map_err(|e| e.to_string())?;
+    let result = lockstep::run(&experiment, link.as_mut())?;
 
-    output::write_all(&args.out, &result, !args.no_plots)?;
+    output::write_all(&args.out, &result, !args.no_plots).map_err(anyhow::Error::msg)?;
     if args.json {
         println!("{}", output::metrics_json(&result.metrics));
         // stdout carries only the JSON; the link's report goes to stderr.

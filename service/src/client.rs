@@ -7,6 +7,7 @@ use std::time::{Duration, Instant};
 use crate::reset::ResetParameters;
 use crate::stats::RoundTrips;
 use crate::status::Status;
+use crate::wire::names::InvalidInstanceName;
 use crate::wire::{ResetReply, StepReply, StepRequest};
 
 pub use crate::iceoryx2_client::Iceoryx2Transport;
@@ -26,6 +27,9 @@ pub enum ClientError {
     /// The server is not there.
     #[error("{0}")]
     NoServer(String),
+    /// The instance name cannot be one (so no server can serve it).
+    #[error(transparent)]
+    InvalidInstance(#[from] InvalidInstanceName),
     /// The server answered with an error status.
     #[error("the server refused {what}: status {} ({code}){}", Status::name_of(*.code), if .message.is_empty() { String::new() } else { format!(": {}", .message) })]
     Refused {

@@ -45,7 +45,7 @@ impl Iceoryx2Transport {
         instance: &str,
         timeout: Duration,
     ) -> Result<Self, ClientError> {
-        names::validate_instance(instance).map_err(ClientError::NoServer)?;
+        names::validate_instance(instance)?;
         let node = options
             .node("pendubot-adrc-client")
             .map_err(|e| ClientError::Transport(e.to_string()))?;

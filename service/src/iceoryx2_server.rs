@@ -229,7 +229,7 @@ impl Iceoryx2Server {
             threads: Vec::new(),
         };
         for name in instances {
-            names::validate_instance(name).map_err(IoxError)?;
+            names::validate_instance(name).map_err(|e| IoxError(e.to_string()))?;
             let instance: Shared = Arc::new(Mutex::new(Instance::new(name, session_timeout)));
             type Serve = fn(
                 &Iceoryx2Options,

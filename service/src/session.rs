@@ -12,8 +12,10 @@ use crate::reset::ResetParameters;
 use crate::status::Status;
 use crate::wire::{ResetReply, StepReply, StepRequest, SEQ_UNKNOWN};
 
-/// Allowed |t − seq × sample_time| (s).
-pub const TIME_TOLERANCE: f64 = 1e-9;
+/// The largest |t − seq × sample_time| a step request may have, in seconds: an
+/// absolute tolerance (unlike `fmu_export::TIME_TOLERANCE`, which is relative). A
+/// client computing `t` as `seq * sample_time` in binary64 is always within it.
+pub const STEP_TIME_TOLERANCE_S: f64 = 1e-9;
 
 /// The running session of an instance.
 #[derive(Debug)]
@@ -141,7 +143,7 @@ impl Instance {
             return StepReply::error(seq, Status::NonFiniteInput);
         }
         let t_k = sample_instant(seq, session.controller.config().sample_time);
-        if (request.t - t_k).abs() > TIME_TOLERANCE {
+        if (request.t - t_k).abs() > STEP_TIME_TOLERANCE_S {
             tracing::debug!(instance = %self.name, seq, t = request.t, t_k, "step refused: bad time");
             return StepReply::error(seq, Status::BadTime);
         }
@@ -168,6 +170,7 @@ impl Instance {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use adrc::interface::OUTPUT_COUNT;
     use adrc::{ControllerConfig, Schedule};
     use std::f64::consts::FRAC_PI_2;
 
@@ -201,12 +204,11 @@ mod tests {
             let got = inst.step(&request(k, a, b), now);
             assert_eq!(got.status, 0);
             assert_eq!(got.seq, k);
-            assert_eq!(got.tau1.to_bits(), want.tau1.to_bits());
             assert_eq!(
-                got.disturbance_estimate.to_bits(),
-                want.disturbance_estimate.to_bits()
+                got.signals().map(f64::to_bits),
+                want.to_array().map(f64::to_bits),
+                "k = {k}"
             );
-            assert_eq!(got.flat_reference.to_bits(), want.flat_reference.to_bits());
         }
     }
 
@@ -229,6 +231,13 @@ mod tests {
             ),
             (
                 StepRequest {
+                    t: 0.001 + 2.0 * STEP_TIME_TOLERANCE_S,
+                    ..request(1, 1.6, 0.0)
+                },
+                Status::BadTime,
+            ),
+            (
+                StepRequest {
                     t: f64::NAN,
                     ..request(1, 1.6, 0.0)
                 },
@@ -237,7 +246,7 @@ mod tests {
         ] {
             let r = inst.step(&bad, now);
             assert_eq!(r.status(), Some(status), "{bad:?}");
-            assert_eq!((r.tau1, r.flat_output, r.disturbance_estimate), (0.0, 0.0, 0.0));
+            assert_eq!(r.signals(), [0.0; OUTPUT_COUNT], "{bad:?}");
         }
         assert_eq!(inst.step_bytes(&[0u8; 31], now).status(), Some(Status::BadLength));
         // The session goes on exactly as a fresh one that saw only the good steps.
@@ -247,9 +256,9 @@ mod tests {
         let b = fresh.step(&request(1, 1.61, 0.02), now);
         assert_eq!(a.status, 0);
         assert_eq!(a, b);
-        // t within 1e-9 is accepted.
+        // t within the tolerance is accepted.
         let near = StepRequest {
-            t: 0.002 + 5e-10,
+            t: 0.002 + STEP_TIME_TOLERANCE_S / 2.0,
             ..request(2, 1.6, 0.0)
         };
         assert_eq!(inst.step(&near, now).status, 0);

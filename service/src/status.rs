@@ -1,75 +1,68 @@
 //! The status codes of protocol v1: one `u64` in every step reply and at the start of
-//! every reset reply. docs/PROTOCOL.md lists the same table.
+//! every reset reply, declared once in the table below. docs/PROTOCOL.md lists the
+//! same table and tests/python/adrc_zenoh_client.py the same codes and names
+//! (`service/tests/declared_once.rs` checks both against [`Status::ALL`]).
 
 use std::fmt;
 
-/// What became of a request. `Ok` (0) is success; every other value is an error,
-/// and then a step reply carries τ = 0 and the session's state is unchanged.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[repr(u64)]
-pub enum Status {
-    /// 0: success.
-    Ok = 0,
-    /// 1: the step request is not exactly 32 bytes.
-    BadLength = 1,
-    /// 2: the reset payload asks for a protocol version other than 1.
-    UnsupportedVersion = 2,
-    /// 3: no session: no reset yet, or the session was freed after its client went
-    /// silent for longer than the server's session timeout.
-    NoSession = 3,
-    /// 4: `seq` is not the next expected sample index (a gap or a repeat).
-    OutOfSequence = 4,
-    /// 5: `t` is not `seq × sample_time` within 1e-9 s.
-    BadTime = 5,
-    /// 6: `t`, `theta1` or `theta2` is NaN or infinite.
-    NonFiniteInput = 6,
-    /// 7: the controller produced no finite torque (its estimates diverged).
-    ControllerFault = 7,
-    /// 8: the reset payload is not valid UTF-8 JSON of the documented shape.
-    MalformedReset = 8,
-    /// 9: the reset parameters are out of range (the message names the key).
-    InvalidParameters = 9,
+/// Declares [`Status`] from one table of `code => Variant, "snake_case_name": "doc"`
+/// rows: the enum (with the code as its discriminant and `code (name): doc` as each
+/// variant's documentation), [`Status::ALL`], [`Status::name`] and
+/// [`Status::from_code`].
+macro_rules! status_table {
+    ($($code:literal => $variant:ident, $name:literal: $doc:literal;)*) => {
+        /// What became of a request. `Ok` (0) is success; every other value is an error,
+        /// and then a step reply carries τ = 0 and the session's state is unchanged.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        #[repr(u64)]
+        pub enum Status {
+            $(
+                #[doc = concat!(stringify!($code), " (`", $name, "`): ", $doc)]
+                $variant = $code,
+            )*
+        }
+
+        impl Status {
+            /// Every status, in the table's order (code order).
+            pub const ALL: [Status; [$($code),*].len()] = [$(Status::$variant),*];
+
+            /// The stable snake_case name (as in docs/PROTOCOL.md).
+            pub fn name(self) -> &'static str {
+                match self {
+                    $(Status::$variant => $name,)*
+                }
+            }
+
+            /// The status of a wire code, if it is one.
+            pub fn from_code(code: u64) -> Option<Status> {
+                match code {
+                    $($code => Some(Status::$variant),)*
+                    _ => None,
+                }
+            }
+        }
+    };
+}
+
+status_table! {
+    0 => Ok, "ok": "success.";
+    1 => BadLength, "bad_length": "the step request is not exactly 32 bytes.";
+    2 => UnsupportedVersion, "unsupported_version": "the reset payload asks for a protocol version other than 1.";
+    3 => NoSession, "no_session": "no session: no reset yet, or the session was freed after its client went \
+        silent for longer than the server's session timeout.";
+    4 => OutOfSequence, "out_of_sequence": "`seq` is not the next expected sample index (a gap or a repeat).";
+    5 => BadTime, "bad_time": "`t` is not `seq × sample_time` within 1e-9 s (the server's \
+        `session::STEP_TIME_TOLERANCE_S`).";
+    6 => NonFiniteInput, "non_finite_input": "`t`, `theta1` or `theta2` is NaN or infinite.";
+    7 => ControllerFault, "controller_fault": "the controller produced no finite torque (its estimates diverged).";
+    8 => MalformedReset, "malformed_reset": "the reset payload is not valid UTF-8 JSON of the documented shape.";
+    9 => InvalidParameters, "invalid_parameters": "the reset parameters are out of range (the message names the key).";
 }
 
 impl Status {
-    /// Every status, in code order.
-    pub const ALL: [Status; 10] = [
-        Status::Ok,
-        Status::BadLength,
-        Status::UnsupportedVersion,
-        Status::NoSession,
-        Status::OutOfSequence,
-        Status::BadTime,
-        Status::NonFiniteInput,
-        Status::ControllerFault,
-        Status::MalformedReset,
-        Status::InvalidParameters,
-    ];
-
     /// The wire code.
     pub fn code(self) -> u64 {
         self as u64
-    }
-
-    /// The status of a wire code, if it is one.
-    pub fn from_code(code: u64) -> Option<Status> {
-        Self::ALL.iter().copied().find(|s| s.code() == code)
-    }
-
-    /// The stable snake_case name (as in docs/PROTOCOL.md).
-    pub fn name(self) -> &'static str {
-        match self {
-            Status::Ok => "ok",
-            Status::BadLength => "bad_length",
-            Status::UnsupportedVersion => "unsupported_version",
-            Status::NoSession => "no_session",
-            Status::OutOfSequence => "out_of_sequence",
-            Status::BadTime => "bad_time",
-            Status::NonFiniteInput => "non_finite_input",
-            Status::ControllerFault => "controller_fault",
-            Status::MalformedReset => "malformed_reset",
-            Status::InvalidParameters => "invalid_parameters",
-        }
     }
 
     /// The name of any wire code, `unknown` for codes this version does not know.
@@ -94,7 +87,19 @@ mod tests {
             assert_eq!(s.code(), i as u64);
             assert_eq!(Status::from_code(s.code()), Some(*s));
         }
-        assert_eq!(Status::from_code(10), None);
+        assert_eq!(Status::from_code(Status::ALL.len() as u64), None);
         assert_eq!(Status::name_of(99), "unknown");
+        assert_eq!(Status::BadTime.to_string(), "bad_time (5)");
+    }
+
+    #[test]
+    fn names_are_unique_snake_case() {
+        let mut names: Vec<_> = Status::ALL.iter().map(|s| s.name()).collect();
+        assert!(names
+            .iter()
+            .all(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_lowercase() || b == b'_')));
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), Status::ALL.len());
     }
 }

@@ -205,20 +205,35 @@ pub mod names {
         format!("{PREFIX}/{instance}/alive")
     }
 
-    /// Checks an instance name: 1 to 64 characters of `A-Z a-z 0-9 _ -`, so that it
+    /// The longest instance name (characters).
+    pub const MAX_INSTANCE_LEN: usize = 64;
+
+    /// An instance name that is not 1 to [`MAX_INSTANCE_LEN`] characters of
+    /// `A-Z a-z 0-9 _ -`.
+    #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+    #[error(
+        "invalid instance name {name:?}: use 1 to {max} characters of A-Z, a-z, 0-9, '_' and '-'",
+        max = MAX_INSTANCE_LEN
+    )]
+    pub struct InvalidInstanceName {
+        /// The name as given.
+        pub name: String,
+    }
+
+    /// Checks an instance name: 1 to [`MAX_INSTANCE_LEN`] characters of `A-Z a-z 0-9 _ -`, so that it
     /// is one plain chunk of a key expression and of an iceoryx2 service name.
-    pub fn validate_instance(name: &str) -> Result<(), String> {
+    pub fn validate_instance(name: &str) -> Result<(), InvalidInstanceName> {
         let ok = !name.is_empty()
-            && name.len() <= 64
+            && name.len() <= MAX_INSTANCE_LEN
             && name
                 .bytes()
                 .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
         if ok {
             Ok(())
         } else {
-            Err(format!(
-                "invalid instance name {name:?}: use 1 to 64 characters of A-Z, a-z, 0-9, '_' and '-'"
-            ))
+            Err(InvalidInstanceName {
+                name: name.to_owned(),
+            })
         }
     }
 }
@@ -340,9 +355,14 @@ mod tests {
     #[test]
     fn instance_names() {
         assert!(names::validate_instance("rig-1_a").is_ok());
+        assert!(names::validate_instance(&"x".repeat(names::MAX_INSTANCE_LEN)).is_ok());
         for bad in ["", "a/b", "a*", "x y", "$a", &"x".repeat(65)] {
             assert!(names::validate_instance(bad).is_err(), "{bad}");
         }
+        assert_eq!(
+            names::validate_instance("a b").unwrap_err().to_string(),
+            "invalid instance name \"a b\": use 1 to 64 characters of A-Z, a-z, 0-9, '_' and '-'"
+        );
         assert_eq!(names::step("a"), "pendubot/adrc/v1/a/step");
     }
 }

@@ -31,7 +31,7 @@ impl ZenohTransport {
     /// [`crate::zenoh_config::DEFAULT_ENDPOINT`]) and checks that `instance` is
     /// alive; every request then fails after `timeout` without a reply.
     pub fn connect(options: &ZenohOptions, instance: &str, timeout: Duration) -> Result<Self, ClientError> {
-        names::validate_instance(instance).map_err(ClientError::NoServer)?;
+        names::validate_instance(instance)?;
         let mut options = options.clone();
         if options.connect.is_empty() && options.config_file.is_none() {
             options.connect = vec![crate::zenoh_config::DEFAULT_ENDPOINT.to_owned()];

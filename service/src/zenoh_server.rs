@@ -11,15 +11,18 @@ use zenoh::query::{Query, Queryable};
 use zenoh::{Session, Wait};
 
 use crate::session::Instance;
-use crate::wire::names;
-use crate::zenoh_config::ZenohOptions;
+use crate::wire::names::{self, InvalidInstanceName};
+use crate::zenoh_config::{ZenohConfigError, ZenohOptions};
 
 /// An error of the zenoh server.
 #[derive(Debug, thiserror::Error)]
 pub enum ZenohServerError {
-    /// Bad configuration or instance name.
-    #[error("{0}")]
-    Config(String),
+    /// A bad instance name.
+    #[error(transparent)]
+    InvalidInstance(#[from] InvalidInstanceName),
+    /// A bad zenoh configuration.
+    #[error(transparent)]
+    Config(#[from] ZenohConfigError),
     /// zenoh refused something.
     #[error("zenoh: {0}")]
     Zenoh(String),
@@ -63,11 +66,9 @@ impl ZenohServer {
         session_timeout: Duration,
     ) -> Result<Self, ZenohServerError> {
         for name in instances {
-            names::validate_instance(name).map_err(ZenohServerError::Config)?;
+            names::validate_instance(name)?;
         }
-        let config = options
-            .config("peer")
-            .map_err(|e| ZenohServerError::Config(e.to_string()))?;
+        let config = options.config("peer")?;
         let session = zenoh::open(config).wait().map_err(zerr)?;
         let mut served = Vec::new();
         for name in instances {

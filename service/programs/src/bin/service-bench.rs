@@ -6,7 +6,7 @@
 //! `--busy-poll` the iceoryx2 server of the idle path is paused with SIGSTOP, so
 //! that only one server spins at a time). `--pin` puts the servers on CPU 1 and the
 //! client on CPU 0, for the same thread placement on both paths. Release build only:
-//! `cargo run --release -p service --bin service-bench`.
+//! `cargo run --release -p service-programs --bin service-bench`.
 
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};

@@ -21,13 +21,11 @@ fn run_steps(client: &mut service::ServiceClient, steps: u64) {
     for k in 0..steps {
         let (a, b) = (1.57 + 1e-3 * (k as f64).sin(), 1e-3 * (k as f64).cos());
         let r = client.step(k, sample_instant(k, 1e-3), a, b).unwrap();
+        let want = reference.step(Measurement { theta1: a, theta2: b }).unwrap();
         assert_eq!(
-            r.tau1.to_bits(),
-            reference
-                .step(Measurement { theta1: a, theta2: b })
-                .unwrap()
-                .tau1
-                .to_bits()
+            r.signals().map(f64::to_bits),
+            want.to_array().map(f64::to_bits),
+            "k = {k}"
         );
     }
 }
@@ -192,7 +190,11 @@ fn server_stopped_and_continued(target: Target, extra: &[&str]) {
         let want = reference.step(Measurement { theta1: a, theta2: b }).unwrap();
         if k >= 300 {
             let got = client.step(k, sample_instant(k, 1e-3), a, b).unwrap();
-            assert_eq!(got.tau1.to_bits(), want.tau1.to_bits(), "step {k}");
+            assert_eq!(
+                got.signals().map(f64::to_bits),
+                want.to_array().map(f64::to_bits),
+                "step {k}"
+            );
         }
     }
     drop(client);

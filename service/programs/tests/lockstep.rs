@@ -22,8 +22,12 @@ fn assert_same_trace(a: &lockstep::Trace, b: &lockstep::Trace) {
     assert_eq!(a.rows.len(), b.rows.len());
     for (x, y) in a.rows.iter().zip(&b.rows) {
         assert_eq!(format!("{x:?}"), format!("{y:?}"));
-        assert_eq!(x.tau1.to_bits(), y.tau1.to_bits(), "t = {}", x.t);
-        assert_eq!(x.disturbance_estimate.to_bits(), y.disturbance_estimate.to_bits());
+        assert_eq!(
+            x.values().map(f64::to_bits),
+            y.values().map(f64::to_bits),
+            "t = {}",
+            x.t
+        );
     }
 }
 
@@ -98,8 +102,17 @@ fn instances_never_mix(target: Target) {
         };
         let ra = a.step(k, t, th1, th2).unwrap();
         let rb = b.step(k, t, th1, th2).unwrap();
-        assert_eq!(ra.tau1.to_bits(), ref_a.step(m).unwrap().tau1.to_bits());
-        assert_eq!(rb.tau1.to_bits(), ref_b.step(m).unwrap().tau1.to_bits());
+        let bits = |signals: [f64; adrc::interface::OUTPUT_COUNT]| signals.map(f64::to_bits);
+        assert_eq!(
+            bits(ra.signals()),
+            bits(ref_a.step(m).unwrap().to_array()),
+            "a, k = {k}"
+        );
+        assert_eq!(
+            bits(rb.signals()),
+            bits(ref_b.step(m).unwrap().to_array()),
+            "b, k = {k}"
+        );
     }
     let (status, _) = server.terminate();
     assert!(status.success());

@@ -5,6 +5,7 @@ mod common;
 
 use std::time::Duration;
 
+use adrc::interface::OUTPUT_COUNT;
 use adrc::{sample_instant, Controller, ControllerConfig, Measurement, Schedule};
 use common::{on_iceoryx2, Server, Target};
 use rand::{RngExt, SeedableRng};
@@ -18,6 +19,11 @@ fn angles(k: u64) -> (f64, f64) {
         std::f64::consts::FRAC_PI_2 + 0.02 * (k as f64 * 3e-3).sin(),
         0.01 * (k as f64 * 5e-3).cos(),
     )
+}
+
+/// The bits of the five signals, to compare them exactly.
+fn bits(signals: [f64; OUTPUT_COUNT]) -> [u64; OUTPUT_COUNT] {
+    signals.map(f64::to_bits)
 }
 
 fn reference() -> Controller {
@@ -34,15 +40,14 @@ fn good_session(target: &Target, instance: &str, steps: u64) {
         let (a, b) = angles(k);
         let r = client.step(k, sample_instant(k, 1e-3), a, b).unwrap();
         let want = reference.step(Measurement { theta1: a, theta2: b }).unwrap();
-        assert_eq!(r.tau1.to_bits(), want.tau1.to_bits(), "good session, k = {k}");
+        assert_eq!(bits(r.signals()), bits(want.to_array()), "good session, k = {k}");
     }
 }
 
 fn expect(reply: StepReply, seq: u64, status: Status) {
     assert_eq!(reply.status(), Some(status), "{reply:?}");
     assert_eq!(reply.seq, seq);
-    assert_eq!(reply.tau1, 0.0);
-    assert_eq!(reply.disturbance_estimate, 0.0);
+    assert_eq!(reply.signals(), [0.0; OUTPUT_COUNT], "an error carries no signal");
 }
 
 fn bad_session(target: &Target, raw_bytes: bool) {
@@ -93,7 +98,7 @@ fn bad_session(target: &Target, raw_bytes: bool) {
         let (a, b) = angles(*k);
         let r = client.step(*k, sample_instant(*k, 1e-3), a, b).unwrap();
         let want = reference.step(Measurement { theta1: a, theta2: b }).unwrap();
-        assert_eq!(r.tau1.to_bits(), want.tau1.to_bits(), "bad session, k = {k}");
+        assert_eq!(bits(r.signals()), bits(want.to_array()), "bad session, k = {k}");
         *k += 1;
     };
     for round in 0..300 {

@@ -7,7 +7,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
+use anyhow::{anyhow, bail};
 use clap::{Parser, ValueEnum};
+use service::args::{Iceoryx2Args, ZenohArgs};
 use service::iceoryx2_server::Iceoryx2Server;
 use service::iox::Iceoryx2Options;
 use service::zenoh_config::{ZenohOptions, DEFAULT_ENDPOINT};
@@ -37,42 +39,36 @@ struct Args {
     /// --config is given).
     #[arg(long)]
     listen: Vec<String>,
-    /// zenoh endpoint to connect to (e.g. a router), repeatable.
-    #[arg(long)]
-    connect: Vec<String>,
+    // --connect, --zenoh-lowlatency
+    #[command(flatten)]
+    zenoh: ZenohArgs,
     /// zenoh JSON5 configuration file, applied before --listen/--connect.
     #[arg(long)]
     config: Option<PathBuf>,
     /// Turn zenoh multicast scouting on (off by default).
     #[arg(long)]
     multicast_scouting: bool,
-    /// Offer zenoh's low-latency transport (negotiated with each client).
-    #[arg(long)]
-    zenoh_lowlatency: bool,
     /// Free a session whose client has been silent this long (s).
     #[arg(long, default_value_t = 5.0)]
     session_timeout: f64,
-    /// iceoryx2 prefix of every shared-memory file (keep unrelated setups apart).
-    #[arg(long)]
-    iceoryx2_prefix: Option<String>,
+    // --iceoryx2-prefix
+    #[command(flatten)]
+    iceoryx2: Iceoryx2Args,
     /// iceoryx2: spin instead of blocking (lowest latency, one core per instance).
     /// zenoh servers always block: zenoh's own threads receive the queries.
     #[arg(long)]
     busy_poll: bool,
 }
 
-fn run(args: Args) -> Result<(), String> {
+fn run(args: Args) -> anyhow::Result<()> {
     if !(args.session_timeout.is_finite() && args.session_timeout > 0.0) {
-        return Err(format!(
-            "--session-timeout must be positive, got {}",
-            args.session_timeout
-        ));
+        bail!("--session-timeout must be positive, got {}", args.session_timeout);
     }
     let timeout = Duration::from_secs_f64(args.session_timeout);
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
-        .map_err(|e| format!("cannot install the signal handler: {e}"))?;
+        .map_err(|e| anyhow!("cannot install the signal handler: {e}"))?;
     let list = args.instances.join(", ");
     match args.transport {
         TransportKind::Zenoh => {
@@ -80,15 +76,14 @@ fn run(args: Args) -> Result<(), String> {
             if listen.is_empty() && args.config.is_none() {
                 listen.push(DEFAULT_ENDPOINT.to_owned());
             }
+            // zenoh's own threads receive the queries: a zenoh server never spins.
             let options = ZenohOptions {
                 config_file: args.config.clone(),
                 listen: listen.clone(),
-                connect: args.connect.clone(),
                 multicast_scouting: args.multicast_scouting,
-                lowlatency: args.zenoh_lowlatency,
-                busy_poll: false,
+                ..args.zenoh.options()
             };
-            let server = ZenohServer::start(&options, &args.instances, timeout).map_err(|e| e.to_string())?;
+            let server = ZenohServer::start(&options, &args.instances, timeout)?;
             println!(
                 "pendubot-adrc-service: serving {list} over zenoh on {listen:?} (zid {})",
                 server.zid()
@@ -97,15 +92,14 @@ fn run(args: Args) -> Result<(), String> {
                 std::thread::sleep(Duration::from_millis(50));
                 server.housekeeping();
             }
-            server.shutdown().map_err(|e| e.to_string())?;
+            server.shutdown()?;
         }
         TransportKind::Iceoryx2 => {
             let options = Iceoryx2Options {
-                prefix: args.iceoryx2_prefix.clone(),
                 busy_poll: args.busy_poll,
+                ..args.iceoryx2.options()
             };
-            let server =
-                Iceoryx2Server::start(&options, &args.instances, timeout).map_err(|e| e.to_string())?;
+            let server = Iceoryx2Server::start(&options, &args.instances, timeout)?;
             println!("pendubot-adrc-service: serving {list} over iceoryx2");
             while !stop.load(Ordering::SeqCst) {
                 std::thread::sleep(Duration::from_millis(50));
@@ -113,7 +107,7 @@ fn run(args: Args) -> Result<(), String> {
                     break;
                 }
             }
-            server.shutdown().map_err(|e| e.to_string())?;
+            server.shutdown()?;
         }
     }
     println!("pendubot-adrc-service: closed");
@@ -132,6 +126,7 @@ fn main() -> ExitCode {
     match run(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
+            // Every error names its cause in its own message.
             eprintln!("pendubot-adrc-service: {e}");
             ExitCode::FAILURE
         }

@@ -183,14 +183,7 @@ pub struct Link(pub ServiceClient);
 
 impl ControllerLink for Link {
     fn exchange(&mut self, k: u64, t: f64, m: Measurement) -> Result<adrc::Sample, LinkError> {
-        let r = self.0.step(k, t, m.theta1, m.theta2)?;
-        Ok(adrc::Sample {
-            tau1: r.tau1,
-            flat_output: r.flat_output,
-            flat_reference: r.flat_reference,
-            tracking_error: r.tracking_error,
-            disturbance_estimate: r.disturbance_estimate,
-        })
+        Ok(self.0.step(k, t, m.theta1, m.theta2)?.sample())
     }
 }
 
