@@ -8,9 +8,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::control::{ControlGains, ControlTuning};
 use crate::discrete::ZohStep;
+use crate::interface::{MAX_ABS_ANGLE, OUTPUTS};
 use crate::linearization::Linearization;
 use crate::observer::{Eso, EsoTuning, Luenberger, LuenbergerTuning, MAX_ESO_ORDER};
 use crate::params::PhysicalParams;
+use crate::stability::{euler_transition, spectral_radius};
 use crate::trajectory::{ReferencePoint, Schedule};
 use crate::{ConfigError, ControllerError, StepError};
 
@@ -128,6 +130,14 @@ impl Controller {
     /// Builds the controller; every value of `config` and `schedule` is checked and
     /// an error names the first bad one.
     pub fn new(config: &ControllerConfig, schedule: Schedule) -> Result<Self, ControllerError> {
+        // Every parameter in its declared range (adrc::interface), first.
+        crate::interface::check(
+            &crate::interface::PARAMETERS,
+            &crate::interface::Setup {
+                config: config.clone(),
+                schedule: schedule.clone(),
+            },
+        )?;
         config.model.validate("controller.model")?;
         let ts = config.sample_time;
         ConfigError::require_positive("controller", &[("sample_time", ts)])?;
@@ -136,19 +146,50 @@ impl Controller {
                 return Err(ConfigError::new("controller.torque_limit", "must be positive", limit).into());
             }
         }
-        schedule.validate("trajectory")?;
+        schedule.validate_sampled("trajectory", ts)?;
         let linearization = Linearization::new(&config.model)?;
         let luenberger = Luenberger::new(&config.luenberger, "controller.luenberger")?;
         let eso = Eso::new(&config.eso, 1.0 / linearization.gamma, "controller.eso")?;
         let gains = ControlGains::new(&config.control, "controller.control")?;
-        let zoh = match config.discretisation {
-            Discretisation::ForwardEuler => None,
+        let (la, lb) = luenberger.continuous();
+        let (ea, eb) = eso.continuous();
+        let (zoh, transitions) = match config.discretisation {
+            Discretisation::ForwardEuler => (None, [euler_transition(&la, ts), euler_transition(&ea, ts)]),
             Discretisation::ZeroOrderHold => {
-                let (la, lb) = luenberger.continuous();
-                let (ea, eb) = eso.continuous();
-                Some(Box::new((ZohStep::new(&la, &lb, ts), ZohStep::new(&ea, &eb, ts))))
+                let steps = (ZohStep::new(&la, &lb, ts), ZohStep::new(&ea, &eb, ts));
+                let transitions = [steps.0.transition(), steps.1.transition()];
+                let finite = steps.0.is_finite() && steps.1.is_finite();
+                (finite.then(|| Box::new(steps)), transitions)
             }
         };
+        // The observers must be stable as the sampled algorithms they are: the
+        // spectral radius of each one's transition matrix below 1.
+        for (transition, key, what) in [
+            (
+                &transitions[0],
+                "controller.luenberger.omega_o",
+                "Luenberger observer",
+            ),
+            (&transitions[1], "controller.eso.T", "ESO"),
+        ] {
+            let radius = spectral_radius(transition).unwrap_or(f64::INFINITY);
+            if radius.is_nan() || radius >= 1.0 {
+                let value = if key.ends_with("omega_o") {
+                    config.luenberger.omega_o
+                } else {
+                    config.eso.t
+                };
+                return Err(ConfigError::new(
+                    key,
+                    &format!(
+                        "gives a {what} that is unstable when sampled at {ts} s (spectral radius {radius:.6} >= 1): \
+                         choose slower observer gains or a shorter sample_time"
+                    ),
+                    value,
+                )
+                .into());
+            }
+        }
         Ok(Self {
             zoh,
             flat_theta1: linearization.flat_theta1_coefficient(),
@@ -309,19 +350,25 @@ impl Controller {
         }
         let PendingSample { sample, e_f2, .. } = *pending;
         let h = self.config.sample_time;
+        // Advance a copy: a state that would not be finite is refused, so that no
+        // sample, however hostile its inputs, poisons the ones after it.
+        let mut next = self.state;
         match &self.zoh {
             None => {
                 self.luenberger
-                    .advance(&mut self.state.luenberger, sample.tracking_error, e_f2, h);
-                self.eso.advance(&mut self.state.eso, e_f2, sample.tau1, h);
+                    .advance(&mut next.luenberger, sample.tracking_error, e_f2, h);
+                self.eso.advance(&mut next.eso, e_f2, sample.tau1, h);
             }
             Some(zoh) => {
-                zoh.0
-                    .advance(&mut self.state.luenberger, [sample.tracking_error, e_f2]);
-                zoh.1.advance(&mut self.state.eso, [e_f2, sample.tau1]);
+                zoh.0.advance(&mut next.luenberger, [sample.tracking_error, e_f2]);
+                zoh.1.advance(&mut next.eso, [e_f2, sample.tau1]);
             }
         }
-        self.state.sample += 1;
+        if !next.luenberger.iter().chain(&next.eso).all(|v| v.is_finite()) {
+            return Err(StepError::NonFiniteState);
+        }
+        next.sample += 1;
+        self.state = next;
         Ok(sample)
     }
 
@@ -330,6 +377,9 @@ impl Controller {
         for (name, value) in [("theta1", m.theta1), ("theta2", m.theta2)] {
             if !value.is_finite() {
                 return Err(StepError::NonFiniteMeasurement { name, value });
+            }
+            if value.abs() > MAX_ABS_ANGLE {
+                return Err(StepError::ImplausibleMeasurement { name, value });
             }
         }
         for (name, value) in [("flat_reference", f_ref), ("flat_reference_ddot", f_ref_ddot)] {
@@ -364,6 +414,17 @@ impl Controller {
             tracking_error: e_f0,
             disturbance_estimate: z1_hat,
         };
+        // No non-finite number leaves as a valid output.
+        if let Some((signal, _)) = OUTPUTS
+            .iter()
+            .zip(sample.to_array())
+            .find(|(_, v)| !v.is_finite())
+        {
+            return Err(StepError::NonFiniteOutput { name: signal.name });
+        }
+        if !e_f2.is_finite() {
+            return Err(StepError::NonFiniteState);
+        }
         Ok((sample, e_f2))
     }
 }

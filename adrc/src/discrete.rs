@@ -36,6 +36,20 @@ impl ZohStep {
         Self { n, phi, psi }
     }
 
+    /// Φ = e^{Ah}, the state transition matrix.
+    pub fn transition(&self) -> DMatrix<f64> {
+        DMatrix::from_fn(self.n, self.n, |i, j| self.phi[i][j])
+    }
+
+    /// Whether every entry of Φ and Ψ is finite.
+    pub fn is_finite(&self) -> bool {
+        self.phi
+            .iter()
+            .flatten()
+            .chain(self.psi.iter().flatten())
+            .all(|v| v.is_finite())
+    }
+
     /// x ← Φ x + Ψ u for the first n entries of `x`.
     #[inline]
     pub fn advance(&self, x: &mut [f64], u: [f64; 2]) {

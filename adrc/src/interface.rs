@@ -88,17 +88,21 @@ impl Value {
     }
 }
 
-/// The declared range of a parameter: what the configuration checks accept.
+/// The declared range of a parameter: what the configuration checks accept, what
+/// the FMU declares as `min`/`max` and what the documentation lists. Every range
+/// is bounded: physical values within what a Pendubot can have, numerical ones
+/// within what the controller can compute in floating point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Range {
-    /// Any finite real.
-    Finite,
-    /// A finite real > 0.
-    Positive,
-    /// A finite real ≥ 0.
-    NonNegative,
-    /// A finite real > the bound.
-    Above(f64),
+    /// A finite real from `min` (excluded when `open_min`) to `max` (included).
+    Real {
+        /// The lower bound.
+        min: f64,
+        /// Whether `min` itself is refused (a value that must be positive).
+        open_min: bool,
+        /// The upper bound, included.
+        max: f64,
+    },
     /// An integer from `min` to `max`, both included.
     Integers {
         /// The smallest accepted.
@@ -111,16 +115,59 @@ pub enum Range {
 }
 
 impl Range {
+    /// A real in (0, `max`].
+    pub const fn positive(max: f64) -> Self {
+        Range::Real {
+            min: 0.0,
+            open_min: true,
+            max,
+        }
+    }
+
+    /// A real in (`min`, `max`].
+    pub const fn above(min: f64, max: f64) -> Self {
+        Range::Real {
+            min,
+            open_min: true,
+            max,
+        }
+    }
+
+    /// A real in [`min`, `max`].
+    pub const fn closed(min: f64, max: f64) -> Self {
+        Range::Real {
+            min,
+            open_min: false,
+            max,
+        }
+    }
+
+    /// Whether the real `v` lies in the range (false for a range of another type).
+    pub fn contains_real(self, v: f64) -> bool {
+        match self {
+            Range::Real { min, open_min, max } => {
+                v.is_finite() && v <= max && if open_min { v > min } else { v >= min }
+            }
+            _ => false,
+        }
+    }
+
     /// Whether `value` lies in the range (and is of its type).
     pub fn contains(self, value: Value) -> bool {
         match (self, value) {
-            (Range::Finite, Value::Real(v)) => v.is_finite(),
-            (Range::Positive, Value::Real(v)) => v.is_finite() && v > 0.0,
-            (Range::NonNegative, Value::Real(v)) => v.is_finite() && v >= 0.0,
-            (Range::Above(b), Value::Real(v)) => v.is_finite() && v > b,
+            (Range::Real { .. }, Value::Real(v)) => self.contains_real(v),
             (Range::Integers { min, max }, Value::Integer(v)) => (min..=max).contains(&v),
             (Range::Flag, Value::Boolean(_)) => true,
             _ => false,
+        }
+    }
+
+    /// The bounds as FMI's inclusive `min` and `max` attributes.
+    pub fn bounds(self) -> Option<(f64, f64)> {
+        match self {
+            Range::Real { min, max, .. } => Some((min, max)),
+            Range::Integers { min, max } => Some((min as f64, max as f64)),
+            Range::Flag => None,
         }
     }
 
@@ -128,37 +175,103 @@ impl Range {
     /// non-finite ones), which every check of the parameter must refuse; for tests
     /// and fuzzing.
     pub fn violations(self) -> Vec<Value> {
-        let non_finite = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY].map(Value::Real);
-        let mut out = match self {
-            Range::Finite => vec![],
-            Range::Positive => vec![Value::Real(0.0), Value::Real(-1.0)],
-            Range::NonNegative => vec![Value::Real(-1e-9), Value::Real(-1.0)],
-            Range::Above(b) => vec![Value::Real(b), Value::Real(b - 1.0)],
-            Range::Integers { min, max } => {
-                return [min.checked_sub(1), max.checked_add(1)]
-                    .into_iter()
-                    .flatten()
-                    .map(Value::Integer)
-                    .collect()
+        match self {
+            Range::Real { min, open_min, max } => {
+                let below = if open_min {
+                    min
+                } else {
+                    min - min.abs().max(1.0) * 1e-9
+                };
+                [
+                    below,
+                    min - 1.0,
+                    max + max.abs().max(1.0) * 1e-9,
+                    2.0 * max + 1.0,
+                    1e308,
+                    -1e308,
+                ]
+                .into_iter()
+                .chain([f64::NAN, f64::INFINITY, f64::NEG_INFINITY])
+                .map(Value::Real)
+                .collect()
             }
-            Range::Flag => return vec![],
-        };
-        out.extend(non_finite);
-        out
+            Range::Integers { min, max } => [
+                min.checked_sub(1),
+                max.checked_add(1),
+                Some(i32::MIN),
+                Some(i32::MAX),
+            ]
+            .into_iter()
+            .flatten()
+            .filter(|v| !(min..=max).contains(v))
+            .map(Value::Integer)
+            .collect(),
+            Range::Flag => vec![],
+        }
     }
 
-    /// The range in words, for the documentation tables (e.g. `> 0`, `0 ..= 8`).
+    /// The range in words, for messages and the documentation tables (e.g.
+    /// `in (0, 100]`, `from 1 to 14`).
     pub fn describe(self) -> String {
         match self {
-            Range::Finite => "finite".into(),
-            Range::Positive => "> 0".into(),
-            Range::NonNegative => ">= 0".into(),
-            Range::Above(b) => format!("> {b}"),
-            Range::Integers { min, max } => format!("{min} ..= {max}"),
-            Range::Flag => "false, true".into(),
+            Range::Real { min, open_min, max } => {
+                format!("in {}{min}, {max}]", if open_min { "(" } else { "[" })
+            }
+            Range::Integers { min, max } => format!("from {min} to {max}"),
+            Range::Flag => "false or true".into(),
+        }
+    }
+
+    /// Checks `value` of the parameter `key`; the error says what the range is.
+    pub fn check(self, key: &str, value: Value) -> Result<(), ConfigError> {
+        if self.contains(value) {
+            Ok(())
+        } else {
+            Err(ConfigError::new(
+                key,
+                &format!("must be {}", self.describe()),
+                value.as_f64(),
+            ))
         }
     }
 }
+
+/// The range of a link's mass (kg): grams to a hundred kilograms.
+pub const MASS: Range = Range::positive(100.0);
+/// The range of a length or a distance to a centre of mass (m).
+pub const LENGTH: Range = Range::positive(10.0);
+/// The range of a moment of inertia about a centre of mass (kg·m²); zero is a
+/// point mass.
+pub const INERTIA: Range = Range::closed(0.0, 100.0);
+/// The range of the gravitational acceleration (m/s²): from a small moon's to
+/// ten times the Earth's.
+pub const GRAVITY: Range = Range::closed(0.1, 100.0);
+/// The range of the sample period (s): 1 µs to 1 s.
+pub const SAMPLE_TIME: Range = Range::closed(1e-6, 1.0);
+/// The range of a damping ratio ζ (observer or control law).
+pub const DAMPING: Range = Range::positive(100.0);
+/// The range of a natural frequency ω (rad/s); whether the observers stay stable
+/// when discretised at the sample time is checked with the other parameters
+/// ([`crate::Controller::new`]).
+pub const FREQUENCY: Range = Range::positive(1e4);
+/// The range of the ESO's generalised time constant T (s).
+pub const ESO_T: Range = Range::positive(1e4);
+/// The range of the ESO's coefficient a0.
+pub const ESO_A0: Range = Range::positive(1e6);
+/// The range of the first characteristic ratio α1 (> 2 for a stable CRA
+/// polynomial).
+pub const ESO_ALPHA1: Range = Range::above(2.0, 100.0);
+/// The range of a torque limit (N·m); 0 is no limit.
+pub const TORQUE_LIMIT: Range = Range::closed(0.0, 1e4);
+/// The range of a value of the flat output's reference f* (rad).
+pub const FLAT_REFERENCE: Range = Range::closed(-20.0, 20.0);
+/// The range of the times of a schedule's segments (s from the start): up to
+/// about 115 days.
+pub const SCHEDULE_TIME: Range = Range::closed(0.0, 1e7);
+/// The largest |θ1| or |θ2| (rad) a measurement may have: four turns. A larger
+/// finite angle is no measurement of a Pendubot, and is refused like a
+/// non-finite one.
+pub const MAX_ABS_ANGLE: f64 = 8.0 * std::f64::consts::PI;
 
 /// One signal of a face: a measured input or an output of a sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -241,6 +354,14 @@ pub fn from_values<C: Default>(
         (p.set)(&mut config, v)?;
     }
     Ok(config)
+}
+
+/// Checks every parameter of `config` against its declared range, in table
+/// order; the error names the first one outside.
+pub fn check<C>(table: &[Parameter<C>], config: &C) -> Result<(), ConfigError> {
+    table
+        .iter()
+        .try_for_each(|p| p.range.check(p.key, (p.get)(config)))
 }
 
 /// The parameter a check's error key names, if any.
@@ -400,16 +521,16 @@ fn segment_field(schedule: &Schedule, i: usize, field: fn(&Segment) -> f64) -> V
 macro_rules! physical_parameter_rows {
     ($c:ty, $key:literal, $whose:literal, |$x:ident| $place:expr) => {
         $crate::physical_parameter_rows!(@rows $c, $key, $whose, |$x| $place;
-            m1, "m1", "kg", Positive, "Mass of link 1";
-            l1, "l1", "m", Positive, "Length of link 1";
-            lc1, "lc1", "m", Positive, "Distance from joint 1 to the centre of mass of link 1";
+            m1, "m1", "kg", MASS, "Mass of link 1";
+            l1, "l1", "m", LENGTH, "Length of link 1";
+            lc1, "lc1", "m", LENGTH, "Distance from joint 1 to the centre of mass of link 1";
             // Inertias about the centre of mass may be zero (point masses).
-            i1, "I1", "kg.m2", NonNegative, "Moment of inertia of link 1 about its centre of mass";
-            m2, "m2", "kg", Positive, "Mass of link 2";
-            l2, "l2", "m", Positive, "Length of link 2";
-            lc2, "lc2", "m", Positive, "Distance from joint 2 to the centre of mass of link 2";
-            i2, "I2", "kg.m2", NonNegative, "Moment of inertia of link 2 about its centre of mass";
-            g, "g", "m/s2", Positive, "Gravitational acceleration";
+            i1, "I1", "kg.m2", INERTIA, "Moment of inertia of link 1 about its centre of mass";
+            m2, "m2", "kg", MASS, "Mass of link 2";
+            l2, "l2", "m", LENGTH, "Length of link 2";
+            lc2, "lc2", "m", LENGTH, "Distance from joint 2 to the centre of mass of link 2";
+            i2, "I2", "kg.m2", INERTIA, "Moment of inertia of link 2 about its centre of mass";
+            g, "g", "m/s2", GRAVITY, "Gravitational acceleration";
         )
     };
     (@rows $c:ty, $key:literal, $whose:literal, |$x:ident| $place:expr;
@@ -421,7 +542,7 @@ macro_rules! physical_parameter_rows {
                 name: $name,
                 kind: $crate::interface::Kind::Real,
                 unit: Some($unit),
-                range: $crate::interface::Range::$range,
+                range: $crate::interface::$range,
                 description: concat!($text, $whose),
                 get: |$x: &$c| $crate::interface::Value::Real($place.$field),
                 set: |$x: &mut $c, v| {
@@ -464,7 +585,7 @@ macro_rules! segment_rows {
                 name: concat!("segment", $n, "_start"),
                 kind: Kind::Real,
                 unit: Some("s"),
-                range: Range::Finite,
+                range: SCHEDULE_TIME,
                 description: concat!("Start of rest-to-rest segment ", $n),
                 get: |s: &Setup| segment_field(&s.schedule, $i, |g| g.start),
                 set: |s: &mut Setup, v| {
@@ -478,7 +599,7 @@ macro_rules! segment_rows {
                 name: concat!("segment", $n, "_end"),
                 kind: Kind::Real,
                 unit: Some("s"),
-                range: Range::Finite,
+                range: SCHEDULE_TIME,
                 description: concat!("End of rest-to-rest segment ", $n),
                 get: |s: &Setup| segment_field(&s.schedule, $i, |g| g.end),
                 set: |s: &mut Setup, v| {
@@ -492,7 +613,7 @@ macro_rules! segment_rows {
                 name: concat!("segment", $n, "_target"),
                 kind: Kind::Real,
                 unit: Some("rad"),
-                range: Range::Finite,
+                range: FLAT_REFERENCE,
                 description: concat!("f* at the end of segment ", $n),
                 get: |s: &Setup| segment_field(&s.schedule, $i, |g| g.target),
                 set: |s: &mut Setup, v| {
@@ -514,7 +635,7 @@ const TUNING: [Parameter<Setup>; 10] = [
         "controller.sample_time",
         "sample_time",
         Some("s"),
-        Range::Positive,
+        SAMPLE_TIME,
         "Sample period T_s of the controller",
         |s| config.sample_time
     ),
@@ -522,7 +643,7 @@ const TUNING: [Parameter<Setup>; 10] = [
         "controller.luenberger.zeta_o",
         "zeta_o",
         None,
-        Range::Positive,
+        DAMPING,
         "Luenberger observer damping zeta_o (30)",
         |s| config.luenberger.zeta_o
     ),
@@ -530,7 +651,7 @@ const TUNING: [Parameter<Setup>; 10] = [
         "controller.luenberger.omega_o",
         "omega_o",
         Some("rad/s"),
-        Range::Positive,
+        FREQUENCY,
         "Luenberger observer natural frequency omega_o (30)",
         |s| config.luenberger.omega_o
     ),
@@ -538,7 +659,7 @@ const TUNING: [Parameter<Setup>; 10] = [
         "controller.eso.T",
         "eso_T",
         Some("s"),
-        Range::Positive,
+        ESO_T,
         "ESO generalised time constant T = a1/a0 (35)",
         |s| config.eso.t
     ),
@@ -546,7 +667,7 @@ const TUNING: [Parameter<Setup>; 10] = [
         "controller.eso.a0",
         "eso_a0",
         None,
-        Range::Positive,
+        ESO_A0,
         "ESO coefficient a0 (35)",
         |s| config.eso.a0
     ),
@@ -554,7 +675,7 @@ const TUNING: [Parameter<Setup>; 10] = [
         "controller.eso.alpha1",
         "eso_alpha1",
         None,
-        Range::Above(2.0),
+        ESO_ALPHA1,
         "ESO first characteristic ratio alpha1 > 2 (33)",
         |s| config.eso.alpha1
     ),
@@ -562,7 +683,7 @@ const TUNING: [Parameter<Setup>; 10] = [
         "controller.control.zeta_c",
         "zeta_c",
         None,
-        Range::Positive,
+        DAMPING,
         "Control-law damping zeta_c (40)",
         |s| config.control.zeta_c
     ),
@@ -570,7 +691,7 @@ const TUNING: [Parameter<Setup>; 10] = [
         "controller.control.omega_c",
         "omega_c",
         Some("rad/s"),
-        Range::Positive,
+        FREQUENCY,
         "Control-law natural frequency omega_c (40)",
         |s| config.control.omega_c
     ),
@@ -580,18 +701,12 @@ const TUNING: [Parameter<Setup>; 10] = [
         name: "torque_limit",
         kind: Kind::Real,
         unit: Some("N.m"),
-        range: Range::NonNegative,
+        range: TORQUE_LIMIT,
         description: "Symmetric torque limit |tau1| <= torque_limit; 0: no limit",
         get: |s| Value::Real(s.config.torque_limit.unwrap_or(0.0)),
         set: |s, v| {
             let limit = real(v);
-            if !(limit.is_finite() && limit >= 0.0) {
-                return Err(ConfigError::new(
-                    "controller.torque_limit",
-                    "must be finite and not negative (0: no limit)",
-                    limit,
-                ));
-            }
+            TORQUE_LIMIT.check("controller.torque_limit", v)?;
             s.config.torque_limit = (limit > 0.0).then_some(limit);
             Ok(())
         },
@@ -600,7 +715,7 @@ const TUNING: [Parameter<Setup>; 10] = [
         "trajectory.initial",
         "schedule_initial",
         Some("rad"),
-        Range::Finite,
+        FLAT_REFERENCE,
         "f* before the first segment",
         |s| schedule.initial
     ),

@@ -13,7 +13,8 @@
 //! - [`trajectory`]: rest-to-rest reference schedules (Section V);
 //! - [`controller`]: the sampled controller that ties them together;
 //! - [`interface`]: the controller's parameters and signals, declared once;
-//! - [`discrete`]: the exact zero-order-hold discretisation offered as an option.
+//! - [`discrete`]: the exact zero-order-hold discretisation offered as an option;
+//! - [`stability`]: the spectral radius of a discretised observer, bounded in work.
 //!
 //! ```
 //! use adrc::{Controller, ControllerConfig, Measurement, Schedule};
@@ -34,6 +35,7 @@ pub mod interface;
 pub mod linearization;
 pub mod observer;
 pub mod params;
+pub mod stability;
 pub mod trajectory;
 
 pub use control::{ControlGains, ControlTuning};
@@ -96,6 +98,10 @@ pub enum ModelError {
     /// The mass matrix at the equilibrium is singular.
     #[error("the mass matrix M(q̄) is singular for these parameters")]
     SingularMassMatrix,
+    /// The linearisation's numbers overflowed or could not be decomposed (the
+    /// parameters are far outside any Pendubot's).
+    #[error("the linearisation of (4) is not finite for these parameters")]
+    NotFinite,
     /// The pair (A, b) of (4) is not controllable, so (4) has no flat output.
     #[error("the linearised Pendubot is not controllable (reciprocal condition number of C_K {reciprocal_condition:e})")]
     NotControllable {
@@ -134,9 +140,30 @@ pub enum StepError {
         /// The value received.
         value: f64,
     },
+    /// A measured angle is finite but no angle of a Pendubot: beyond
+    /// [`interface::MAX_ABS_ANGLE`] (four turns).
+    #[error(
+        "measurement {name} = {value} rad is beyond ±{} rad (four turns): no measurement of a Pendubot",
+        interface::MAX_ABS_ANGLE
+    )]
+    ImplausibleMeasurement {
+        /// `theta1` or `theta2`.
+        name: &'static str,
+        /// The value received.
+        value: f64,
+    },
     /// The control law gave a non-finite torque (the estimates have diverged).
     #[error("the control law produced a non-finite torque; no torque is applied")]
     NonFiniteTorque,
+    /// An output of the sample other than the torque is not finite.
+    #[error("output {name} of this sample is not finite; the sample is refused")]
+    NonFiniteOutput {
+        /// The output's name (`adrc::interface::OUTPUTS`).
+        name: &'static str,
+    },
+    /// Advancing the observers would make their state non-finite; nothing changed.
+    #[error("advancing the observers would make their state non-finite; the sample is refused")]
+    NonFiniteState,
     /// A sample prepared at another sample index was committed.
     #[error("the sample was prepared at sample {prepared}, the controller is at {current}")]
     StaleSample {

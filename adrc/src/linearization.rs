@@ -18,6 +18,9 @@ const THETA2_INDEX: usize = 2;
 /// Below this reciprocal condition number the pair (A, b) counts as uncontrollable.
 const MIN_RECIPROCAL_CONDITION: f64 = 1e-12;
 
+/// The most iterations the SVD of C_K may take; a 4×4 matrix needs a few dozen.
+const MAX_SVD_ITERATIONS: usize = 10_000;
+
 /// The tangent linearisation ẋ_δ = A x_δ + b τ_δ1 (4) and its flat output.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Linearization {
@@ -72,7 +75,15 @@ impl Linearization {
 
         // A relative test: C_K's entries span many orders of magnitude, so use the
         // ratio of the extreme singular values rather than the determinant.
-        let sv = controllability.singular_values();
+        // The SVD iterates: bound it, and refuse what it cannot converge on (an
+        // entry that overflowed, from parameters far outside their ranges).
+        if !controllability.iter().all(|v| v.is_finite()) {
+            return Err(ModelError::NotFinite);
+        }
+        let sv = controllability
+            .try_svd(false, false, f64::EPSILON, MAX_SVD_ITERATIONS)
+            .ok_or(ModelError::NotFinite)?
+            .singular_values;
         let (smax, smin) = (sv.max(), sv.min());
         if !(smax > 0.0 && smin / smax > MIN_RECIPROCAL_CONDITION) {
             return Err(ModelError::NotControllable {

@@ -110,23 +110,35 @@ impl Schedule {
     /// Checks that times and values are finite, each segment has positive length
     /// and segments are in order without overlap. `path` prefixes the key.
     pub fn validate(&self, path: &str) -> Result<(), ConfigError> {
-        if !self.initial.is_finite() {
-            return Err(ConfigError::new(
-                format!("{path}.initial"),
-                "must be finite",
-                self.initial,
-            ));
-        }
+        self.validate_sampled(path, 0.0)
+    }
+
+    /// As [`Self::validate`], and every segment lasts at least `sample_time`
+    /// (a shorter move has no sample inside it: its reference would jump).
+    /// Times and targets must lie in the declared ranges
+    /// ([`crate::interface::SCHEDULE_TIME`], [`crate::interface::FLAT_REFERENCE`]).
+    pub fn validate_sampled(&self, path: &str, sample_time: f64) -> Result<(), ConfigError> {
+        use crate::interface::{Value, FLAT_REFERENCE, SCHEDULE_TIME};
+        FLAT_REFERENCE.check(&format!("{path}.initial"), Value::Real(self.initial))?;
         let mut previous_end = f64::NEG_INFINITY;
         for (i, s) in self.segments.iter().enumerate() {
             let key = |k: &str| format!("{path}.segments[{i}].{k}");
-            for (name, v) in [("start", s.start), ("end", s.end), ("target", s.target)] {
-                if !v.is_finite() {
-                    return Err(ConfigError::new(key(name), "must be finite", v));
-                }
+            for (name, v, range) in [
+                ("start", s.start, SCHEDULE_TIME),
+                ("end", s.end, SCHEDULE_TIME),
+                ("target", s.target, FLAT_REFERENCE),
+            ] {
+                range.check(&key(name), Value::Real(v))?;
             }
             if s.end <= s.start {
                 return Err(ConfigError::new(key("end"), "must be later than start", s.end));
+            }
+            if s.end - s.start < sample_time {
+                return Err(ConfigError::new(
+                    key("end"),
+                    &format!("must be at least one sample ({sample_time} s) after start"),
+                    s.end,
+                ));
             }
             if s.start < previous_end {
                 return Err(ConfigError::new(

@@ -2,10 +2,21 @@
 //! the signals of the plant FMU and every parameter of [`PlantConfig`] (the
 //! `[plant]` table of `--config`, the plant FMU's parameters).
 
-use adrc::interface::{Kind, Parameter, Range, Signal, Value};
+use adrc::interface::{Kind, Parameter, Range, Signal, Value, MAX_ABS_ANGLE, TORQUE_LIMIT};
 use adrc::ConfigError;
 
 use crate::plant::{PlantConfig, MAX_SUBSTEPS};
+
+/// The range of a viscous friction coefficient (N·m·s/rad).
+pub const VISCOUS: Range = Range::closed(0.0, 100.0);
+/// The range of a Coulomb friction torque (N·m).
+pub const COULOMB: Range = Range::closed(0.0, 1000.0);
+/// The range of the rate over which the Coulomb term is smoothed (rad/s).
+pub const COULOMB_VELOCITY: Range = Range::closed(1e-6, 1000.0);
+/// The range of an initial angle (rad): what a measurement may be.
+pub const ANGLE: Range = Range::closed(-MAX_ABS_ANGLE, MAX_ABS_ANGLE);
+/// The range of an initial rate (rad/s).
+pub const RATE: Range = Range::closed(-1000.0, 1000.0);
 
 /// The plant's inputs: the torques held over a step.
 pub const INPUTS: [Signal; 2] = [
@@ -56,14 +67,14 @@ fn real(v: Value) -> f64 {
 
 /// A Real row of [`PlantConfig`] at `c.$place`.
 macro_rules! row {
-    ($key:literal, $name:literal, $unit:literal, $range:ident, $text:literal, |$c:ident| $place:expr) => {
+    ($key:literal, $name:literal, $unit:literal, $range:expr, $text:literal, |$c:ident| $place:expr) => {
         Parameter::<PlantConfig> {
             key: $key,
             aliases: &[],
             name: $name,
             kind: Kind::Real,
             unit: Some($unit),
-            range: Range::$range,
+            range: $range,
             description: $text,
             get: |$c: &PlantConfig| Value::Real($place),
             set: |$c: &mut PlantConfig, v| {
@@ -82,7 +93,7 @@ const OWN: [Parameter<PlantConfig>; 11] = [
         "plant.friction.viscous[0]",
         "viscous1",
         "N.m.s/rad",
-        NonNegative,
+        VISCOUS,
         "Viscous friction of joint 1",
         |c| c.friction.viscous[0]
     ),
@@ -90,7 +101,7 @@ const OWN: [Parameter<PlantConfig>; 11] = [
         "plant.friction.viscous[1]",
         "viscous2",
         "N.m.s/rad",
-        NonNegative,
+        VISCOUS,
         "Viscous friction of joint 2",
         |c| c.friction.viscous[1]
     ),
@@ -98,7 +109,7 @@ const OWN: [Parameter<PlantConfig>; 11] = [
         "plant.friction.coulomb[0]",
         "coulomb1",
         "N.m",
-        NonNegative,
+        COULOMB,
         "Coulomb friction of joint 1",
         |c| c.friction.coulomb[0]
     ),
@@ -106,7 +117,7 @@ const OWN: [Parameter<PlantConfig>; 11] = [
         "plant.friction.coulomb[1]",
         "coulomb2",
         "N.m",
-        NonNegative,
+        COULOMB,
         "Coulomb friction of joint 2",
         |c| c.friction.coulomb[1]
     ),
@@ -114,7 +125,7 @@ const OWN: [Parameter<PlantConfig>; 11] = [
         "plant.friction.coulomb_velocity",
         "coulomb_velocity",
         "rad/s",
-        Positive,
+        COULOMB_VELOCITY,
         "Rate over which the Coulomb term is smoothed (tanh)",
         |c| c.friction.coulomb_velocity
     ),
@@ -124,18 +135,12 @@ const OWN: [Parameter<PlantConfig>; 11] = [
         name: "torque_limit",
         kind: Kind::Real,
         unit: Some("N.m"),
-        range: Range::NonNegative,
+        range: TORQUE_LIMIT,
         description: "Actuator saturation |tau1| <= torque_limit; 0: none",
         get: |c| Value::Real(c.torque_limit.unwrap_or(0.0)),
         set: |c, v| {
             let limit = real(v);
-            if !(limit.is_finite() && limit >= 0.0) {
-                return Err(ConfigError::new(
-                    "plant.torque_limit",
-                    "must be finite and not negative (0: none)",
-                    limit,
-                ));
-            }
+            TORQUE_LIMIT.check("plant.torque_limit", v)?;
             c.torque_limit = (limit > 0.0).then_some(limit);
             Ok(())
         },
@@ -144,7 +149,7 @@ const OWN: [Parameter<PlantConfig>; 11] = [
         "plant.initial_state[0]",
         "theta1_initial",
         "rad",
-        Finite,
+        ANGLE,
         "Initial theta1 (upright: pi/2)",
         |c| c.initial_state[0]
     ),
@@ -152,7 +157,7 @@ const OWN: [Parameter<PlantConfig>; 11] = [
         "plant.initial_state[1]",
         "theta2_initial",
         "rad",
-        Finite,
+        ANGLE,
         "Initial theta2 (upright: 0)",
         |c| c.initial_state[1]
     ),
@@ -160,7 +165,7 @@ const OWN: [Parameter<PlantConfig>; 11] = [
         "plant.initial_state[2]",
         "omega1_initial",
         "rad/s",
-        Finite,
+        RATE,
         "Initial rate of theta1",
         |c| c.initial_state[2]
     ),
@@ -168,7 +173,7 @@ const OWN: [Parameter<PlantConfig>; 11] = [
         "plant.initial_state[3]",
         "omega2_initial",
         "rad/s",
-        Finite,
+        RATE,
         "Initial rate of theta2",
         |c| c.initial_state[3]
     ),
@@ -216,6 +221,12 @@ pub static PARAMETERS: [Parameter<PlantConfig>; PARAMETER_COUNT] = {
     }
     out
 };
+
+/// Checks every parameter of `config` against its declared range; the error
+/// names the first one outside (its `plant.` key).
+pub fn check(config: &PlantConfig) -> Result<(), ConfigError> {
+    adrc::interface::check(&PARAMETERS, config)
+}
 
 #[cfg(test)]
 mod tests {

@@ -53,6 +53,14 @@ impl Default for PlantConfig {
 impl PlantConfig {
     /// Checks every value; `path` prefixes the key.
     pub fn validate(&self, path: &str) -> Result<(), ConfigError> {
+        // Every parameter in its declared range (plant::interface), first.
+        crate::interface::check(self).map_err(|e| match e.key.strip_prefix("plant.") {
+            Some(rest) if path != "plant" => ConfigError {
+                key: format!("{path}.{rest}"),
+                ..e
+            },
+            _ => e,
+        })?;
         self.params.validate(&format!("{path}.params"))?;
         let f = &self.friction;
         for (name, v) in [

@@ -41,17 +41,18 @@ pub fn write(md: &ModelDescription) -> String {
         }
         html.push_str(&format!(
             "<h2>{title}</h2>\n<table>\n<tr><th>name</th><th>type</th><th>value reference</th>\
-             <th>variability</th><th>start</th><th>unit</th><th>depends on</th><th>description</th></tr>\n"
+             <th>variability</th><th>start</th><th>unit</th><th>range</th><th>depends on</th><th>description</th></tr>\n"
         ));
         for v in rows {
             html.push_str(&format!(
-                "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+                "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
                 escape(v.name),
                 v.var_type().element(),
                 v.value_reference,
                 v.variability.as_str(),
                 escape(&v.start.attribute().unwrap_or_else(|| "(calculated)".into())),
                 escape(v.unit.unwrap_or("")),
+                escape(v.bounds.as_ref().map_or("", |b| b.text.as_str())),
                 escape(&v.depends_on.join(", ")),
                 escape(&v.description)
             ));

@@ -16,6 +16,6 @@ pub mod model;
 pub mod xml;
 
 pub use model::{
-    Capabilities, Causality, DefaultExperiment, DescriptionError, Initial, LogCategory, ModelDescription,
-    Start, Unit, VarType, Variability, Variable,
+    Bounds, Capabilities, Causality, DefaultExperiment, DescriptionError, Initial, LogCategory,
+    ModelDescription, Start, Unit, VarType, Variability, Variable,
 };

@@ -173,6 +173,20 @@ pub struct Variable {
     /// For outputs: the inputs (by name) it depends on directly (direct
     /// feedthrough). Empty: it depends on no input.
     pub depends_on: Vec<&'static str>,
+    /// The declared range, if any: FMI's `min` and `max` (Real and Integer).
+    pub bounds: Option<Bounds>,
+}
+
+/// A variable's declared range.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bounds {
+    /// The XML's `min` (inclusive in FMI).
+    pub min: f64,
+    /// The XML's `max`.
+    pub max: f64,
+    /// The range in words for the documentation (e.g. `in (0, 100]`, where the
+    /// model refuses the bound itself).
+    pub text: String,
 }
 
 impl Variable {
@@ -193,6 +207,7 @@ impl Variable {
             unit: None,
             description: String::new(),
             depends_on: Vec::new(),
+            bounds: None,
         }
     }
 
@@ -236,6 +251,18 @@ impl Variable {
     }
 
     /// The same variable with a description.
+    /// With a declared range: `min` and `max` in the XML, `text` in the
+    /// documentation.
+    pub fn bounded(mut self, min: f64, max: f64, text: impl Into<String>) -> Self {
+        self.bounds = Some(Bounds {
+            min,
+            max,
+            text: text.into(),
+        });
+        self
+    }
+
+    /// With a description.
     pub fn describe(mut self, description: impl Into<String>) -> Self {
         self.description = description.into();
         self

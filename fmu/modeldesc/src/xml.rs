@@ -5,7 +5,7 @@ use std::io::Cursor;
 use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, Event};
 use quick_xml::{Reader, Writer};
 
-use crate::model::{format_real, Causality, Initial, ModelDescription};
+use crate::model::{format_real, Causality, Initial, ModelDescription, VarType};
 
 /// The tool named in `generationTool`.
 pub const GENERATION_TOOL: &str = concat!("pendubot-adrc modeldesc ", env!("CARGO_PKG_VERSION"));
@@ -155,6 +155,14 @@ pub fn write(md: &ModelDescription) -> String {
         if let Some(unit) = v.unit {
             type_attrs.push(("unit", unit.to_string()));
         }
+        if let Some(b) = &v.bounds {
+            let number = |x: f64| match v.var_type() {
+                VarType::Integer => format!("{}", x as i64),
+                _ => format_real(x),
+            };
+            type_attrs.push(("min", number(b.min)));
+            type_attrs.push(("max", number(b.max)));
+        }
         empty(&mut w, v.var_type().element(), &type_attrs);
         end(&mut w, "ScalarVariable");
     }
@@ -227,6 +235,10 @@ pub struct ReadVariable {
     pub start: Option<String>,
     /// unit, if given.
     pub unit: Option<String>,
+    /// min, if given.
+    pub min: Option<String>,
+    /// max, if given.
+    pub max: Option<String>,
 }
 
 /// An `<Unknown>` of the ModelStructure.
@@ -345,6 +357,8 @@ pub fn read(xml: &str) -> Result<ReadDescription, ReadError> {
                     v.var_type = name.clone();
                     v.start = get(&attrs, "start");
                     v.unit = get(&attrs, "unit");
+                    v.min = get(&attrs, "min");
+                    v.max = get(&attrs, "max");
                 }
             }
             "Outputs" | "Derivatives" | "InitialUnknowns" if is_start => section = name.clone(),

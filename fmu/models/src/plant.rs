@@ -137,6 +137,14 @@ impl Model for PlantModel {
     fn initialize(&mut self, values: &Values) -> Result<(), ModelError> {
         let config = config_from(values)?;
         let plant = Plant::new(config).map_err(|e| ModelError(e.to_string()))?;
+        // No output may be non-finite: the energy of the initial state is the one
+        // that can overflow with parameters and rates in range.
+        let energy = plant.energy();
+        if !energy.is_finite() {
+            return Err(ModelError(format!(
+                "the initial state and parameters give a non-finite output `energy` ({energy})"
+            )));
+        }
         self.running = Some(Running { plant });
         Ok(())
     }
@@ -176,10 +184,11 @@ impl Model for PlantModel {
         }
         let before = *run.plant.state();
         run.plant.advance(tau1, tau2, h);
-        if !run.plant.state().iter().all(|v| v.is_finite()) {
+        if !(run.plant.state().iter().all(|v| v.is_finite()) && run.plant.energy().is_finite()) {
             run.plant.set_state(before);
             return Err(ModelError(format!(
-                "the step over {h} s makes the state non-finite; the state does not advance"
+                "the step over {h} s makes the state or the output `energy` non-finite; the state \
+                 does not advance"
             )));
         }
         Ok(())

@@ -70,11 +70,14 @@ impl VariableTable {
             let start = start_of((p.get)(defaults));
             let ty = start.var_type();
             self.push(ty, |vr| {
-                let v = Variable::parameter(p.name, vr, start).describe(p.description);
-                match p.unit {
-                    Some(unit) => v.unit(unit),
-                    None => v,
+                let mut v = Variable::parameter(p.name, vr, start).describe(p.description);
+                if let Some(unit) = p.unit {
+                    v = v.unit(unit);
                 }
+                if let Some((min, max)) = p.range.bounds() {
+                    v = v.bounded(min, max, p.range.describe());
+                }
+                v
             });
         }
     }

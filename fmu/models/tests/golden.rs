@@ -1,10 +1,18 @@
 //! The modelDescription.xml of both FMUs is what users' tools and scripts were
 //! written against: it stays byte for byte as recorded in tests/golden (value
 //! references, names, start values, units, descriptions, and so the GUID). A
-//! deliberate change of the interface updates the golden file in the same commit.
+//! deliberate change of the interface updates the golden file in the same commit
+//! (`BLESS=1 cargo test -p fmu-models --test golden` writes them).
 
 fn check(md: &modeldesc::ModelDescription, golden: &str) {
     let written = modeldesc::xml::write(md);
+    if std::env::var_os("BLESS").is_some() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/golden")
+            .join(format!("{}.xml", md.model_identifier));
+        std::fs::write(path, &written).unwrap();
+        return;
+    }
     if written != golden {
         let line = written
             .lines()

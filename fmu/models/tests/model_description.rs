@@ -19,6 +19,14 @@ fn check_round_trip(md: &ModelDescription) {
         assert_eq!(r.variability, v.variability.as_str(), "{}", v.name);
         assert_eq!(r.initial.as_deref(), v.initial.map(|i| i.as_str()), "{}", v.name);
         assert_eq!(r.unit.as_deref(), v.unit, "{}", v.name);
+        match &v.bounds {
+            Some(b) => {
+                let min: f64 = r.min.as_ref().unwrap().parse().unwrap();
+                let max: f64 = r.max.as_ref().unwrap().parse().unwrap();
+                assert_eq!((min, max), (b.min, b.max), "{}", v.name);
+            }
+            None => assert_eq!((&r.min, &r.max), (&None, &None), "{}", v.name),
+        }
         match v.start {
             Start::Real(x) => {
                 let back: f64 = r.start.as_ref().unwrap().parse().unwrap();
