@@ -229,6 +229,14 @@ fn step_error(e: StepError) -> ModelError {
         StepError::NonFiniteReference { name, value } => format!(
             "input `{name}_in` is not finite ({value}): no torque is computed, the state does not advance"
         ),
+        StepError::ImplausibleMeasurement { name, value } => format!(
+            "input `{name}` = {value} rad is beyond ±{} rad (four turns), no angle of a Pendubot: no \
+             torque is computed, the state does not advance",
+            adrc::interface::MAX_ABS_ANGLE
+        ),
+        StepError::NonFiniteOutput { name } => format!(
+            "output `{name}` of this sample would not be finite: no output is given, the state does not advance"
+        ),
         other => other.to_string(),
     })
 }

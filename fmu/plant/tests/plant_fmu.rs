@@ -135,3 +135,44 @@ fn any_positive_step_is_taken_whole_and_the_time_is_t_plus_h() {
         );
     }
 }
+
+/// Parameters and initial states that would give non-finite outputs (the
+/// issue's lc2 = 1e200: energy NaN; omega1_initial = 1e200: energy infinite) are
+/// refused at fmi2ExitInitializationMode, naming the variable; the largest ones in
+/// range give finite outputs.
+#[test]
+fn parameters_that_would_give_non_finite_outputs_are_refused() {
+    let fmu = Fmu::load(fmu_dir()).unwrap();
+    for (name, v) in [
+        ("lc2", 1e200),
+        ("omega1_initial", 1e200),
+        ("m2", 1e308),
+        ("coulomb_velocity", 0.0),
+    ] {
+        let mut c = fmu.instantiate("absurd", false).unwrap();
+        c.setup_experiment(0.0, None).unwrap();
+        c.enter_initialization_mode().unwrap();
+        c.set_real(&[fmu.real_vr(name).unwrap()], &[v]).unwrap();
+        assert!(c.exit_initialization_mode().is_err(), "{name} = {v}");
+        let message = fmu_export::conformance::last_message(&c);
+        assert!(message.contains(&format!("`{name}`")), "{name}: {message}");
+    }
+    let mut c = fmu.instantiate("edge", false).unwrap();
+    c.setup_experiment(0.0, None).unwrap();
+    c.enter_initialization_mode().unwrap();
+    for p in &plant::interface::PARAMETERS {
+        if let Some((_, max)) = p.range.bounds() {
+            if p.kind == adrc::interface::Kind::Real {
+                c.set_real(&[fmu.real_vr(p.name).unwrap()], &[max]).unwrap();
+            }
+        }
+    }
+    c.exit_initialization_mode().unwrap();
+    let outputs: Vec<u32> = plant::interface::OUTPUTS
+        .iter()
+        .map(|s| fmu.real_vr(s.name).unwrap())
+        .collect();
+    let mut y = [0.0; 5];
+    c.get_real(&outputs, &mut y).unwrap();
+    assert!(y.iter().all(|v| v.is_finite()), "{y:?}");
+}
