@@ -68,10 +68,24 @@ fn generate() -> String {
          Every signal and parameter below is declared once, in `adrc/src/interface.rs` (the\n\
          controller) and `plant/src/interface.rs` (the bundled plant). The FMU variables and\n\
          their value references, the `--config` keys named in errors, the service's step reply,\n\
-         the columns of trace.csv and this page are derived from those tables.\n\n\
+         the columns of trace.csv and this page are derived from those tables. Every parameter\n\
+         has a bounded range: `Controller::new` and `PlantConfig::validate` check it first, so the\n\
+         FMUs (naming the variable), `pendubot run --config` and the service's reset (status\n\
+         `invalid_parameters`, naming the key) all refuse the same values; the FMUs declare it as\n\
+         `min`/`max`. Ranges written `(a, b]` exclude a (FMI's `min` is a, inclusive). Beyond the\n\
+         ranges, the controller refuses observer gains that are unstable when sampled at\n\
+         `sample_time`, and schedule segments shorter than one sample.\n\n\
          ## The controller (`PendubotADRC`, `[controller]` and `[trajectory]`)\n\n",
     );
     signals(&mut out, &controller, "measurement (input)", &MEASUREMENTS);
+    writeln!(
+        out,
+        "A measurement must be finite and within ±{} rad (four turns, `adrc::interface::MAX_ABS_ANGLE`); \
+         any other is refused (FMU: fmi2Error naming the input; service: `non_finite_input`) and changes \
+         nothing. No output is ever given that is not finite.\n",
+        adrc::interface::MAX_ABS_ANGLE
+    )
+    .unwrap();
     signals(&mut out, &controller, "output", &OUTPUTS);
     out.push_str(
         "The controller FMU also has the inputs `flat_reference_in`, `flat_reference_ddot_in` and the\n\
