@@ -9,7 +9,7 @@ use adrc::{
     sample_instant, ConfigError, Controller, ControllerConfig, ControllerError, Measurement, Sample, Schedule,
 };
 
-use plant::disturbance::{self, paper_pulses, Pulse};
+use plant::disturbance::{self, paper_pulses, GaussianPulse, Pulse};
 use plant::sensor::{SensorConfig, Sensors};
 use plant::{Plant, PlantConfig};
 
@@ -27,6 +27,10 @@ pub struct RunConfig {
     pub duration: f64,
     /// Torque pulses on joint 2.
     pub disturbances: Vec<Pulse>,
+    /// Gaussian torque pulses on joint 1 or 2 (`[[experiment.gaussian_pulses]]`:
+    /// joint, center, sigma, amplitude), on top of `disturbances`; none by default.
+    /// A joint-1 pulse adds to the applied torque after the actuator limit.
+    pub gaussian_pulses: Vec<GaussianPulse>,
 }
 
 impl Default for RunConfig {
@@ -34,6 +38,7 @@ impl Default for RunConfig {
         Self {
             duration: 50.0,
             disturbances: paper_pulses(),
+            gaussian_pulses: Vec::new(),
         }
     }
 }
@@ -53,6 +58,33 @@ pub struct ExperimentConfig {
     pub trajectory: Option<Schedule>,
     /// `[experiment]`: duration and disturbances.
     pub experiment: RunConfig,
+    /// `[robustness]`: which controller of `pendubot robustness` a run is of, and
+    /// the case it is; absent (the default) for every other run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robustness: Option<RobustnessCase>,
+}
+
+/// The `[robustness]` table: a run of `pendubot robustness` written as a
+/// `--config` file. `pendubot run --config` runs `controller` (`adrc`,
+/// `adrc-zoh`: the ADRC of `[controller]`; `lqr`: the flatness-LQR baseline);
+/// the other keys say which case of the suite it is.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobustnessCase {
+    /// The controller's name in the suite.
+    pub controller: String,
+    /// The family (model, noise, torque_noise, torque_response, delay, perturbation).
+    #[serde(default)]
+    pub family: String,
+    /// The parameter varied.
+    #[serde(default)]
+    pub parameter: String,
+    /// Its value.
+    #[serde(default)]
+    pub value: f64,
+    /// The seed of the run's randomness.
+    #[serde(default)]
+    pub seed: u64,
 }
 
 impl ExperimentConfig {
@@ -88,6 +120,7 @@ impl ExperimentConfig {
             return Err(ConfigError::new("experiment.duration", "must be positive and finite", d).into());
         }
         disturbance::validate(&self.experiment.disturbances, "experiment.disturbances")?;
+        disturbance::validate_gaussian(&self.experiment.gaussian_pulses, "experiment.gaussian_pulses")?;
         Controller::new(&self.controller, self.schedule())?;
         Ok(())
     }
@@ -164,29 +197,83 @@ pub struct RunOutput {
     pub metrics: Metrics,
 }
 
-/// Runs the experiment with `link` as the controller.
-pub fn run(config: &ExperimentConfig, link: &mut dyn ControllerLink) -> Result<RunOutput, RunError> {
+/// What the loop shows an observer of [`run_observed`] at each sample, after the
+/// plant has advanced.
+#[derive(Debug, Clone, Copy)]
+pub struct StepView<'a> {
+    /// The sample index k.
+    pub k: u64,
+    /// t_k (s).
+    pub t: f64,
+    /// The plant's true state at t_k, before the step.
+    pub state: &'a plant::State,
+    /// The plant's true state at t_{k+1}, after the step.
+    pub next_state: &'a plant::State,
+    /// What the controller received.
+    pub measurement: Measurement,
+    /// What the controller answered (its commanded τ1 and signals).
+    pub sample: Sample,
+    /// The torque the actuator applied over the step (after noise, response and
+    /// limit; without the joint-1 disturbance).
+    pub applied_tau1: f64,
+}
+
+/// Runs the experiment with `link` as the controller, showing every sample to
+/// `observe` (which returns `false` to stop the run early) and keeping no trace.
+/// Returns the number of samples run. [`run`] is this loop with a trace.
+pub fn run_observed(
+    config: &ExperimentConfig,
+    link: &mut dyn ControllerLink,
+    observe: &mut dyn FnMut(&StepView<'_>) -> bool,
+) -> Result<u64, RunError> {
     config.validate()?;
     let mut plant = Plant::new(config.plant).map_err(ControllerError::from)?;
     let mut sensors = Sensors::new(config.sensor, plant.angles());
     let ts = config.controller.sample_time;
     let steps = config.steps();
     let pulses = &config.experiment.disturbances;
-    let mut rows = Vec::with_capacity(steps as usize);
+    let gaussian = &config.experiment.gaussian_pulses;
 
-    let started = Instant::now();
     for k in 0..steps {
         let t = sample_instant(k, ts);
+        let state = *plant.state();
         let measurement = sensors.measure(plant.angles());
         let sample = link
             .exchange(k, t, measurement)
             .map_err(|source| RunError::Link { k, t, source })?;
-        rows.push(TraceRow::new(t, measurement, plant.state(), sample));
-        plant.advance(sample.tau1, disturbance::torque_at(pulses, t), ts);
+        let mut push = [0.0, disturbance::torque_at(pulses, t)];
+        if !gaussian.is_empty() {
+            let g = disturbance::gaussian_torque_at(gaussian, t);
+            push = [g[0], push[1] + g[1]];
+        }
+        let applied_tau1 = plant.advance_disturbed(sample.tau1, push, ts);
         if !plant.state().iter().all(|v| v.is_finite()) {
             return Err(RunError::NonFinitePlant { k });
         }
+        let view = StepView {
+            k,
+            t,
+            state: &state,
+            next_state: plant.state(),
+            measurement,
+            sample,
+            applied_tau1,
+        };
+        if !observe(&view) {
+            return Ok(k + 1);
+        }
     }
+    Ok(steps)
+}
+
+/// Runs the experiment with `link` as the controller.
+pub fn run(config: &ExperimentConfig, link: &mut dyn ControllerLink) -> Result<RunOutput, RunError> {
+    let mut rows = Vec::with_capacity(config.steps().min(1 << 24) as usize);
+    let started = Instant::now();
+    run_observed(config, link, &mut |v| {
+        rows.push(TraceRow::new(v.t, v.measurement, v.state, v.sample));
+        true
+    })?;
     let wall_time_s = started.elapsed().as_secs_f64();
     let trace = Trace { rows };
     let metrics = Metrics::from_trace(&trace, config.disturbance_onset(), wall_time_s);

@@ -17,7 +17,7 @@ pub mod experiment;
 pub mod trace;
 
 pub use experiment::{
-    run, ControllerLink, ExperimentConfig, InProcess, LinkError, RunConfig, RunError, RunOutput,
-    PAPER_DISTURBANCE_ONSET,
+    run, run_observed, ControllerLink, ExperimentConfig, InProcess, LinkError, RobustnessCase, RunConfig,
+    RunError, RunOutput, StepView, PAPER_DISTURBANCE_ONSET,
 };
 pub use trace::{Metrics, Trace, TraceRow, TRACE_COLUMNS};

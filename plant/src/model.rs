@@ -71,6 +71,12 @@ impl Pendubot {
         }
     }
 
+    /// A Pendubot with the given β1..β5, gravity `g` and friction (a model that
+    /// need not come from physical parameters: one β scaled, a rotor added).
+    pub fn from_betas(betas: Betas, g: f64, friction: Friction) -> Self {
+        Self { betas, g, friction }
+    }
+
     /// β1..β5 of the model.
     pub fn betas(&self) -> &Betas {
         &self.betas

@@ -5,7 +5,11 @@ use std::f64::consts::FRAC_PI_2;
 
 use serde::{Deserialize, Serialize};
 
-use adrc::{ConfigError, PhysicalParams};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+use adrc::{Betas, ConfigError, PhysicalParams};
 
 use crate::integrator::rk4;
 use crate::model::{Friction, Pendubot, State};
@@ -24,6 +28,22 @@ pub struct PlantConfig {
     pub torque_limit: Option<f64>,
     /// Initial [θ1, θ2, θ̇1, θ̇2]; by default at rest upright, [π/2, 0, 0, 0].
     pub initial_state: State,
+    /// Factors on β1..β5 of `params` (model mismatch one β at a time); all 1 by
+    /// default. Not in the plant's interface table (no plant-FMU parameter).
+    pub beta_scale: [f64; 5],
+    /// Inertia of a rotor on joint 1 (kg·m²), added to M11 (i.e. to β1); 0 by
+    /// default. Not in the interface table.
+    pub rotor_inertia: f64,
+    /// Standard deviation of Gaussian noise added to the commanded τ1 each sample,
+    /// before the response filter and the actuator limit (N·m); 0 is off. Not in
+    /// the interface table.
+    pub torque_noise_std: f64,
+    /// Seed of the torque-noise generator (ChaCha8).
+    pub torque_noise_seed: u64,
+    /// Torque response r: the torque passed to the actuator limit is
+    /// last + r·(commanded − last) each sample (RealAIGym's responsiveness); 1 is
+    /// off (the commanded torque exactly). Not in the interface table.
+    pub torque_response: f64,
 }
 
 /// Default RK4 sub-steps per 1 ms sample. With 4 the angles differ from a run with
@@ -46,6 +66,11 @@ impl Default for PlantConfig {
             substeps: DEFAULT_SUBSTEPS,
             torque_limit: None,
             initial_state: [FRAC_PI_2, 0.0, 0.0, 0.0],
+            beta_scale: [1.0; 5],
+            rotor_inertia: 0.0,
+            torque_noise_std: 0.0,
+            torque_noise_seed: 1,
+            torque_response: 1.0,
         }
     }
 }
@@ -100,6 +125,34 @@ impl PlantConfig {
                 ));
             }
         }
+        for (i, v) in self.beta_scale.iter().enumerate() {
+            if !(v.is_finite() && *v > 0.0) {
+                return Err(ConfigError::new(
+                    format!("{path}.beta_scale[{i}]"),
+                    "must be positive and finite",
+                    *v,
+                ));
+            }
+        }
+        for (name, v) in [
+            ("rotor_inertia", self.rotor_inertia),
+            ("torque_noise_std", self.torque_noise_std),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ConfigError::new(
+                    format!("{path}.{name}"),
+                    "must be finite and not negative",
+                    v,
+                ));
+            }
+        }
+        if !(self.torque_response.is_finite() && self.torque_response > 0.0 && self.torque_response <= 10.0) {
+            return Err(ConfigError::new(
+                format!("{path}.torque_response"),
+                "must be in (0, 10]",
+                self.torque_response,
+            ));
+        }
         for (i, v) in self.initial_state.iter().enumerate() {
             if !v.is_finite() {
                 return Err(ConfigError::new(
@@ -113,12 +166,36 @@ impl PlantConfig {
     }
 }
 
+impl PlantConfig {
+    /// The plant's β1..β5: those of `params`, each scaled by `beta_scale`, with
+    /// `rotor_inertia` added to β1 (M11 = β1 + β2 + 2β3 cos θ2 is the only entry a
+    /// rotor on joint 1 changes). With the defaults, exactly `params.betas()`.
+    pub fn betas(&self) -> Betas {
+        let b = self.params.betas();
+        if self.beta_scale == [1.0; 5] && self.rotor_inertia == 0.0 {
+            return b;
+        }
+        let s = self.beta_scale;
+        Betas {
+            b1: b.b1 * s[0] + self.rotor_inertia,
+            b2: b.b2 * s[1],
+            b3: b.b3 * s[2],
+            b4: b.b4 * s[3],
+            b5: b.b5 * s[4],
+        }
+    }
+}
+
 /// A Pendubot being simulated.
 #[derive(Debug, Clone)]
 pub struct Plant {
     model: Pendubot,
     config: PlantConfig,
     state: State,
+    /// The torque-noise generator, when the noise is on.
+    torque_noise: Option<(ChaCha8Rng, Normal<f64>)>,
+    /// The last torque out of the response filter (before the limit).
+    last_torque: f64,
 }
 
 impl Plant {
@@ -126,8 +203,15 @@ impl Plant {
     pub fn new(config: PlantConfig) -> Result<Self, ConfigError> {
         config.validate("plant")?;
         Ok(Self {
-            model: Pendubot::new(&config.params, config.friction),
+            model: Pendubot::from_betas(config.betas(), config.params.g, config.friction),
             state: config.initial_state,
+            torque_noise: (config.torque_noise_std > 0.0).then(|| {
+                (
+                    ChaCha8Rng::seed_from_u64(config.torque_noise_seed),
+                    Normal::new(0.0, config.torque_noise_std).expect("validated std"),
+                )
+            }),
+            last_torque: 0.0,
             config,
         })
     }
@@ -173,15 +257,38 @@ impl Plant {
     /// Advances `h` seconds with the commanded `tau1` (through the actuator) and the
     /// disturbance `tau2` on joint 2, both held over the interval.
     pub fn advance(&mut self, tau1: f64, tau2: f64, h: f64) {
-        let applied = self.actuator_torque(tau1);
+        self.advance_disturbed(tau1, [0.0, tau2], h);
+    }
+
+    /// As [`Self::advance`], with disturbance torques on both joints: the
+    /// commanded `tau1` gets the torque noise (if on), then the response filter (if
+    /// r ≠ 1), then the actuator limit; `disturbance[0]` is added to joint 1 after
+    /// the limit (a push, not the motor), `disturbance[1]` acts on joint 2. Returns
+    /// the torque the actuator applied.
+    pub fn advance_disturbed(&mut self, tau1: f64, disturbance: [f64; 2], h: f64) -> f64 {
+        let mut command = tau1;
+        if let Some((rng, normal)) = &mut self.torque_noise {
+            command += normal.sample(rng);
+        }
+        if self.config.torque_response != 1.0 {
+            command = self.last_torque + self.config.torque_response * (command - self.last_torque);
+        }
+        self.last_torque = command;
+        let applied = self.actuator_torque(command);
+        let mut joint1 = applied;
+        if disturbance[0] != 0.0 {
+            joint1 += disturbance[0];
+        }
+        let tau2 = disturbance[1];
         rk4(
             &self.model,
             &mut self.state,
-            applied,
+            joint1,
             tau2,
             h,
             self.config.substeps,
         );
+        applied
     }
 }
 

@@ -20,7 +20,14 @@ pub struct SensorConfig {
     pub noise_std: f64,
     /// Seed of the noise generator (ChaCha8): the same seed gives the same noise.
     pub seed: u64,
+    /// Delay of both angle readings in samples: the reading at sample k is of the
+    /// angles at sample k − delay_samples (the initial angles before that); 0 is
+    /// off. Noise and quantisation act on the delayed angles.
+    pub delay_samples: u32,
 }
+
+/// The longest sensor delay a configuration may ask for (samples).
+pub const MAX_DELAY_SAMPLES: u32 = 100_000;
 
 impl Default for SensorConfig {
     fn default() -> Self {
@@ -28,6 +35,7 @@ impl Default for SensorConfig {
             counts_per_revolution: 0,
             noise_std: 0.0,
             seed: 1,
+            delay_samples: 0,
         }
     }
 }
@@ -42,6 +50,13 @@ impl SensorConfig {
                 self.noise_std,
             ));
         }
+        if self.delay_samples > MAX_DELAY_SAMPLES {
+            return Err(ConfigError::new(
+                format!("{path}.delay_samples"),
+                "must be at most 100000 (plant::sensor::MAX_DELAY_SAMPLES)",
+                f64::from(self.delay_samples),
+            ));
+        }
         Ok(())
     }
 }
@@ -53,6 +68,8 @@ pub struct Sensors {
     zero: [f64; 2],
     rng: ChaCha8Rng,
     noise: Option<Normal<f64>>,
+    /// The last `delay_samples` true angles, oldest first.
+    delayed: std::collections::VecDeque<[f64; 2]>,
 }
 
 impl Sensors {
@@ -65,12 +82,17 @@ impl Sensors {
             zero,
             rng: ChaCha8Rng::seed_from_u64(config.seed),
             noise,
+            delayed: std::iter::repeat_n(zero, config.delay_samples as usize).collect(),
         }
     }
 
     /// Reads the true angles `[θ1, θ2]`.
     pub fn measure(&mut self, angles: [f64; 2]) -> Measurement {
         let mut m = angles;
+        if self.config.delay_samples > 0 {
+            self.delayed.push_back(angles);
+            m = self.delayed.pop_front().expect("delay_samples + 1 entries");
+        }
         if let Some(noise) = &self.noise {
             for v in &mut m {
                 *v += noise.sample(&mut self.rng);

@@ -1,0 +1,90 @@
+//! # baselines — controllers to compare the ADRC with
+//!
+//! Every controller of `pendubot robustness` behind the same seam as the ADRC,
+//! [`lockstep::ControllerLink`], with the same positions-only measurement:
+//!
+//! - `adrc`: the paper's ADRC (`adrc::Controller`), paper tuning, explicit Euler;
+//! - `adrc-zoh`: the same with the exact zero-order-hold observers;
+//! - `lqr`: flatness feed-forward + LQR with a Kalman-gain velocity estimator
+//!   ([`lqr`], whose docs give the equations and the tuning).
+//!
+//! [`riccati`] is the discrete Riccati solver, written once for both LQR gains.
+
+pub mod lqr;
+pub mod riccati;
+
+use adrc::Discretisation;
+use lockstep::{ControllerLink, ExperimentConfig, InProcess};
+
+pub use lqr::{Lqr, LqrError, LqrTuning};
+
+/// Why a controller of the suite cannot be made.
+#[derive(Debug, thiserror::Error)]
+pub enum BaselineError {
+    /// The name is none of [`CONTROLLERS`].
+    #[error("unknown controller {0:?}: the controllers are adrc, adrc-zoh, lqr")]
+    Unknown(String),
+    /// The ADRC of the configuration cannot be built.
+    #[error(transparent)]
+    Adrc(#[from] adrc::ControllerError),
+    /// The LQR cannot be built.
+    #[error(transparent)]
+    Lqr(#[from] LqrError),
+}
+
+/// The controllers of the suite, by name.
+pub const CONTROLLERS: [&str; 3] = ["adrc", "adrc-zoh", "lqr"];
+
+/// Whether `name` is a controller of the suite.
+pub fn is_controller(name: &str) -> bool {
+    CONTROLLERS.contains(&name)
+}
+
+/// Sets what `name` needs in `config`: the ADRC's discretisation (`adrc`:
+/// forward Euler, `adrc-zoh`: zero-order hold); nothing for `lqr`, which reads
+/// the model, sample time, torque limit and schedule from `config` as the ADRC
+/// does.
+pub fn configure(name: &str, config: &mut ExperimentConfig) -> Result<(), BaselineError> {
+    match name {
+        "adrc" => config.controller.discretisation = Discretisation::ForwardEuler,
+        "adrc-zoh" => config.controller.discretisation = Discretisation::ZeroOrderHold,
+        "lqr" => {}
+        other => return Err(BaselineError::Unknown(other.to_owned())),
+    }
+    Ok(())
+}
+
+/// The controller `name` for `config`, in this process, behind the seam. `adrc`
+/// and `adrc-zoh` are the ADRC of `config.controller` (as [`configure`] left it).
+pub fn link(name: &str, config: &ExperimentConfig) -> Result<Box<dyn ControllerLink + Send>, BaselineError> {
+    match name {
+        "adrc" | "adrc-zoh" => Ok(Box::new(InProcess(config.controller()?))),
+        "lqr" => {
+            let c = &config.controller;
+            let lqr = Lqr::new(
+                &c.model,
+                config.schedule(),
+                c.sample_time,
+                c.torque_limit,
+                &LqrTuning::default(),
+            )?;
+            Ok(Box::new(lqr))
+        }
+        other => Err(BaselineError::Unknown(other.to_owned())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_unknown_name_error_lists_the_controllers() {
+        let e = super::configure("pid", &mut lockstep::ExperimentConfig::default()).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "unknown controller \"pid\": the controllers are {}",
+                super::CONTROLLERS.join(", ")
+            )
+        );
+    }
+}
