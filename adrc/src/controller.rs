@@ -156,7 +156,18 @@ impl Controller {
         let (zoh, transitions) = match config.discretisation {
             Discretisation::ForwardEuler => (None, [euler_transition(&la, ts), euler_transition(&ea, ts)]),
             Discretisation::ZeroOrderHold => {
-                let steps = (ZohStep::new(&la, &lb, ts), ZohStep::new(&ea, &eb, ts));
+                let (Some(luenberger_step), Some(eso_step)) =
+                    (ZohStep::new(&la, &lb, ts), ZohStep::new(&ea, &eb, ts))
+                else {
+                    return Err(ConfigError::new(
+                        "controller.discretisation",
+                        "zero_order_hold: the exact discretisation of these observers cannot be computed \
+                         (their matrix exponential failed); choose other gains or forward Euler",
+                        1.0,
+                    )
+                    .into());
+                };
+                let steps = (luenberger_step, eso_step);
                 let transitions = [steps.0.transition(), steps.1.transition()];
                 let finite = steps.0.is_finite() && steps.1.is_finite();
                 (finite.then(|| Box::new(steps)), transitions)
@@ -350,26 +361,37 @@ impl Controller {
         }
         let PendingSample { sample, e_f2, .. } = *pending;
         let h = self.config.sample_time;
-        // Advance a copy: a state that would not be finite is refused, so that no
-        // sample, however hostile its inputs, poisons the ones after it.
-        let mut next = self.state;
+        // A state that would not be finite is refused (the one before is put back),
+        // so that no sample, however hostile its inputs, poisons the ones after it.
+        let before = self.state;
         match &self.zoh {
             None => {
                 self.luenberger
-                    .advance(&mut next.luenberger, sample.tracking_error, e_f2, h);
-                self.eso.advance(&mut next.eso, e_f2, sample.tau1, h);
+                    .advance(&mut self.state.luenberger, sample.tracking_error, e_f2, h);
+                self.eso.advance(&mut self.state.eso, e_f2, sample.tau1, h);
             }
             Some(zoh) => {
-                zoh.0.advance(&mut next.luenberger, [sample.tracking_error, e_f2]);
-                zoh.1.advance(&mut next.eso, [e_f2, sample.tau1]);
+                zoh.0
+                    .advance(&mut self.state.luenberger, [sample.tracking_error, e_f2]);
+                zoh.1.advance(&mut self.state.eso, [e_f2, sample.tau1]);
             }
         }
-        if !next.luenberger.iter().chain(&next.eso).all(|v| v.is_finite()) {
+        if !self.state_is_finite() {
+            self.state = before;
             return Err(StepError::NonFiniteState);
         }
-        next.sample += 1;
-        self.state = next;
+        self.state.sample += 1;
         Ok(sample)
+    }
+
+    /// Whether every estimate of the state in use is finite.
+    #[inline]
+    fn state_is_finite(&self) -> bool {
+        let s = &self.state;
+        s.luenberger
+            .iter()
+            .chain(&s.eso[..self.eso.order()])
+            .all(|v| v.is_finite())
     }
 
     /// The sample's signals and e_f2.

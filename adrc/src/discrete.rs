@@ -18,13 +18,21 @@ pub struct ZohStep {
 impl ZohStep {
     /// Φ and Ψ for ẋ = A x + B u (A: n×n, B: n×2) and a sample of `h` seconds, from the
     /// exponential of the block matrix [[A, B], [0, 0]]·h (Van Loan).
-    pub fn new(a: &DMatrix<f64>, b: &DMatrix<f64>, h: f64) -> Self {
+    ///
+    /// `None` when the exponential cannot be computed: an entry is not finite, or
+    /// nalgebra's Padé approximant meets a singular matrix (nalgebra's `exp` has no
+    /// fallible form and panics then; the panic is caught here, so that no
+    /// parameter can make building a controller panic).
+    pub fn new(a: &DMatrix<f64>, b: &DMatrix<f64>, h: f64) -> Option<Self> {
         let n = a.nrows();
         assert!(n <= MAX_ESO_ORDER && a.ncols() == n && b.nrows() == n && b.ncols() == 2);
         let mut block = DMatrix::zeros(n + 2, n + 2);
         block.view_mut((0, 0), (n, n)).copy_from(&(a * h));
         block.view_mut((0, n), (n, 2)).copy_from(&(b * h));
-        let e = block.exp();
+        if !block.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let e = std::panic::catch_unwind(|| block.exp()).ok()?;
         let mut phi = [[0.0; MAX_ESO_ORDER]; MAX_ESO_ORDER];
         let mut psi = [[0.0; 2]; MAX_ESO_ORDER];
         for i in 0..n {
@@ -33,7 +41,7 @@ impl ZohStep {
             }
             psi[i] = [e[(i, n)], e[(i, n + 1)]];
         }
-        Self { n, phi, psi }
+        Some(Self { n, phi, psi })
     }
 
     /// Φ = e^{Ah}, the state transition matrix.

@@ -49,7 +49,7 @@ fn continuous_matrices_match_the_euler_update() {
 fn zero_order_hold_is_exact_for_held_inputs() {
     let (a, b) = eso().continuous();
     let h = 1e-3;
-    let zoh = ZohStep::new(&a, &b, h);
+    let zoh = ZohStep::new(&a, &b, h).unwrap();
     let x0: Vec<f64> = (0..8).map(|i| 0.01 * (i as f64 - 3.0)).collect();
     let u = [0.2, 0.01];
     let mut x = [0.0; MAX_ESO_ORDER];
@@ -76,7 +76,7 @@ fn zero_order_hold_is_exact_for_held_inputs() {
         );
     }
     // And the identity for h → 0.
-    let tiny = ZohStep::new(&a, &b, 0.0);
+    let tiny = ZohStep::new(&a, &b, 0.0).unwrap();
     let mut y = [0.0; MAX_ESO_ORDER];
     y[..8].copy_from_slice(&x0);
     tiny.advance(&mut y, u);

@@ -6,6 +6,8 @@ mod config;
 mod link;
 mod output;
 mod plots;
+mod robustness;
+mod robustness_plots;
 #[cfg(feature = "service")]
 mod service_link;
 
@@ -30,6 +32,9 @@ enum Command {
     Run(RunArgs),
     /// Print every parameter of `--config` with its default, as TOML.
     Config,
+    /// The robustness benchmark (RealAIGym's six families) of the ADRC and the
+    /// baselines: runs.csv, scores.json and figures.
+    Robustness(robustness::RobustnessArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -40,8 +45,9 @@ struct RunArgs {
     /// Print the metrics as JSON on stdout instead of the summary table.
     #[arg(long)]
     json: bool,
-    /// Simulated time (s) (default: the configuration's, 50 s).
-    #[arg(long)]
+    /// Simulated time (s) (default: the configuration's, 50 s); at least one
+    /// sample, at most 10^7 samples (10^4 s at the default 1 ms).
+    #[arg(long, allow_hyphen_values = true, value_parser = config::parse_duration)]
     duration: Option<f64>,
     /// Run without the disturbance pulses on link 2.
     #[arg(long)]
@@ -61,6 +67,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(args) => run(&args),
+        Command::Robustness(args) => robustness::main(&args),
         Command::Config => {
             print!("{}", config::defaults_toml());
             Ok(())
@@ -87,10 +94,24 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     if args.no_disturbance {
         experiment.experiment.disturbances.clear();
     }
-    // Every value is checked before anything runs or is written.
+    // Every value is checked before anything connects, runs or is written.
     experiment.validate()?;
+    config::check_length(&experiment).map_err(anyhow::Error::msg)?;
 
-    let mut link = link::open(&args.link, &experiment)?;
+    // A run of `pendubot robustness` written as a config ([robustness]) names its
+    // controller: the baselines run in this process.
+    let mut link = match experiment.robustness.as_ref().map(|r| r.controller.as_str()) {
+        Some(name) if name != "adrc" && name != "adrc-zoh" => {
+            if args.link.controller != link::ControllerKind::Inproc {
+                anyhow::bail!(
+                    "[robustness] controller = {name:?} runs only in this process (--controller inproc)"
+                );
+            }
+            baselines::link(name, &experiment).map_err(anyhow::Error::msg)?
+                as Box<dyn lockstep::ControllerLink>
+        }
+        _ => link::open(&args.link, &experiment)?,
+    };
     let result = lockstep::run(&experiment, link.as_mut())?;
 
     output::write_all(&args.out, &result, !args.no_plots).map_err(anyhow::Error::msg)?;

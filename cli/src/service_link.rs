@@ -9,7 +9,7 @@ use std::time::Duration;
 use anyhow::anyhow;
 use clap::Args;
 use lockstep::ExperimentConfig;
-use service::args::{Iceoryx2Args, ZenohArgs};
+use service::args::{Iceoryx2Args, ZenohArgs, SERVICE_TIMEOUT};
 use service::client::{Iceoryx2Transport, ZenohTransport};
 use service::iox::Iceoryx2Options;
 use service::link::{Pacing, ServiceLink};
@@ -31,8 +31,8 @@ pub struct ServiceArgs {
     /// Pace the plant at the sample rate of wall time and count deadline misses.
     #[arg(long)]
     pub realtime: bool,
-    /// A request without a reply fails after this long (s).
-    #[arg(long, default_value_t = 2.0)]
+    /// A request without a reply fails after this long (s, 1 ms to 1 day).
+    #[arg(long, default_value_t = 2.0, allow_hyphen_values = true, value_parser = |s: &str| SERVICE_TIMEOUT.parse(s))]
     pub service_timeout: f64,
     // --iceoryx2-prefix
     #[command(flatten)]
@@ -44,10 +44,9 @@ pub struct ServiceArgs {
 }
 
 fn timeout(args: &ServiceArgs) -> anyhow::Result<Duration> {
-    Duration::try_from_secs_f64(args.service_timeout)
-        .ok()
-        .filter(|d| !d.is_zero())
-        .ok_or_else(|| anyhow!("--service-timeout must be positive, got {}", args.service_timeout))
+    SERVICE_TIMEOUT
+        .duration(args.service_timeout)
+        .map_err(|e| anyhow!("--service-timeout {e}"))
 }
 
 /// Connects over zenoh and starts a session with the experiment's controller.

@@ -182,3 +182,110 @@ fn fmu_without_controller_fmu_is_an_error_not_ignored() {
     assert!(stderr.contains("--controller fmu"), "{stderr}");
     assert!(!dir.exists(), "output written despite the error");
 }
+
+/// A configuration far outside any Pendubot fails at once, naming the key, with
+/// every controller link: nothing is connected, loaded, run or written first.
+#[test]
+fn a_gravity_of_1e308_fails_fast_naming_the_key_with_every_controller() {
+    let dir = temp_dir("g1e308");
+    let config = write_config(&dir, "[controller.model]\ng = 1e308\n");
+    let out_dir = dir.join("out");
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let cases: Vec<Vec<&str>> = vec![
+        vec!["--controller", "inproc"],
+        vec!["--controller", "fmu", "--fmu", "/nonexistent/PendubotADRC.fmu"],
+        vec!["--controller", "zenoh", "--connect", &endpoint],
+        vec![
+            "--controller",
+            "iceoryx2",
+            "--iceoryx2-prefix",
+            "adrc_cli_g1e308_",
+        ],
+    ];
+    for extra in cases {
+        let mut args = vec![
+            "run",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+        ];
+        args.extend_from_slice(&extra);
+        let started = std::time::Instant::now();
+        let out = pendubot(&args);
+        let took = started.elapsed();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{extra:?}: {stderr}");
+        assert!(
+            stderr.contains("controller.model.g") && stderr.contains("must be in [0.1, 100]"),
+            "{extra:?}: {stderr}"
+        );
+        assert!(
+            !stderr.contains("fmu") && !stderr.contains("zenoh") && !stderr.contains("iceoryx2"),
+            "{extra:?}: the link was opened before the check: {stderr}"
+        );
+        assert!(
+            took < std::time::Duration::from_secs(5),
+            "{extra:?} took {took:?}"
+        );
+        assert!(!out_dir.exists(), "output written despite the error");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Absurd numbers on the command line are clear errors of the parser (exit 2),
+/// never a panic; a duration in the file is bounded the same way.
+#[test]
+fn absurd_numbers_are_refused() {
+    let dir = temp_dir("absurd");
+    let out_dir = dir.join("out");
+    let absurd = [
+        "NaN", "inf", "-inf", "1e30", "1e308", "-1", "0", "-0", "1e-300", "five",
+    ];
+    let mut flags = vec![("--duration", vec![])];
+    if cfg!(feature = "service") {
+        flags.push(("--service-timeout", vec!["--controller", "zenoh"]));
+    }
+    for (flag, extra) in flags {
+        for value in absurd {
+            let mut args = vec!["run", "--out", out_dir.to_str().unwrap()];
+            args.extend_from_slice(&extra);
+            args.extend_from_slice(&[flag, value]);
+            let out = pendubot(&args);
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{flag} {value}: {stderr}");
+            assert!(
+                stderr.contains(&format!("invalid value '{value}' for '{flag}"))
+                    && stderr.contains("must be a number of seconds"),
+                "{flag} {value}: {stderr}"
+            );
+            assert!(!stderr.contains("panicked"), "{stderr}");
+        }
+    }
+    // In the file, experiment.duration is bounded by the number of samples.
+    for text in [
+        "[experiment]\nduration = 1e30\n",
+        "[experiment]\nduration = 1e-300\n",
+        "[experiment]\nduration = 20000.0\n",
+    ] {
+        let config = write_config(&dir, text);
+        let out = pendubot(&[
+            "run",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+        ]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{text}: {stderr}");
+        assert!(stderr.contains("experiment.duration"), "{text}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+    assert!(!out_dir.exists(), "output written despite the errors");
+    let _ = std::fs::remove_dir_all(&dir);
+}

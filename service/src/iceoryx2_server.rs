@@ -14,7 +14,7 @@ use crate::iox::{
     ierr, reply_event, service_name, wait_events, Iceoryx2Options, IoxError, IoxListener, IoxNotifier,
     ResetServer, StepServer,
 };
-use crate::session::Instance;
+use crate::session::{self, Instance, ResetBuilder};
 use crate::wire::{names, StepReply, StepRequest};
 
 /// How often a blocked server wakes to check for shutdown and silent sessions.
@@ -105,10 +105,7 @@ type Shared = Arc<Mutex<Instance>>;
 fn answer_steps(side: &Side<StepServer>, instance: &Shared) -> Result<bool, IoxError> {
     let mut answered = false;
     while let Some(active) = side.server.receive().map_err(|e| ierr("step receive")(&e))? {
-        let reply = instance
-            .lock()
-            .expect("instance lock")
-            .step(active.payload(), Instant::now());
+        let reply = session::lock(instance).step(active.payload(), Instant::now());
         active.send_copy(reply).map_err(|e| ierr("step reply")(&e))?;
         answered = true;
     }
@@ -118,15 +115,20 @@ fn answer_steps(side: &Side<StepServer>, instance: &Shared) -> Result<bool, IoxE
     Ok(answered)
 }
 
-/// Answers every waiting reset request.
-fn answer_resets(side: &Side<ResetServer>, instance: &Shared) -> Result<(), IoxError> {
+/// Answers every waiting reset request, building each controller with
+/// `builder` outside the instance's lock (the step thread goes on meanwhile).
+fn answer_resets(
+    side: &Side<ResetServer>,
+    instance: &Shared,
+    builder: &mut ResetBuilder,
+) -> Result<(), IoxError> {
     let mut answered = false;
     while let Some(active) = side.server.receive().map_err(|e| ierr("reset receive")(&e))? {
-        let bytes = instance
-            .lock()
-            .expect("instance lock")
-            .reset(active.payload(), Instant::now())
-            .encode();
+        let bytes = match builder.prepare(active.payload()) {
+            Ok(prepared) => session::lock(instance).start(prepared, Instant::now()),
+            Err(refused) => refused,
+        }
+        .encode();
         let response = active
             .loan_slice_uninit(bytes.len())
             .map_err(|e| ierr("reset loan")(&e))?;
@@ -170,8 +172,9 @@ fn serve_steps(
     Ok(())
 }
 
-/// The reset thread of an instance: answers resets, frees silent sessions and
-/// removes what dead nodes left behind.
+/// The reset thread of an instance: answers resets (each controller built with a
+/// [`ResetBuilder`], within its time limit), frees silent sessions and removes
+/// what dead nodes left behind.
 fn serve_resets(
     options: &Iceoryx2Options,
     name: &str,
@@ -184,12 +187,13 @@ fn serve_resets(
         reset_side(&node, name).map(|side| (node, side))
     });
     let (node, side) = report_ready(setup, &ready)?;
+    let mut builder = ResetBuilder::new(name);
     let mut last_cleanup = Instant::now();
     while !stop.load(Ordering::Relaxed) {
         wait_events(&side.requests, TICK)?;
-        answer_resets(&side, &instance)?;
+        answer_resets(&side, &instance, &mut builder)?;
         let now = Instant::now();
-        instance.lock().expect("instance lock").expire(now);
+        session::lock(&instance).expire(now);
         if now.duration_since(last_cleanup) >= CLEANUP_EVERY {
             cleanup_dead_nodes(&node);
             last_cleanup = now;
@@ -223,13 +227,13 @@ impl Iceoryx2Server {
         instances: &[String],
         session_timeout: Duration,
     ) -> Result<Self, IoxError> {
+        names::validate_instances(instances).map_err(|e| IoxError(e.to_string()))?;
         let stop = Arc::new(AtomicBool::new(false));
         let mut server = Self {
             stop: stop.clone(),
             threads: Vec::new(),
         };
         for name in instances {
-            names::validate_instance(name).map_err(|e| IoxError(e.to_string()))?;
             let instance: Shared = Arc::new(Mutex::new(Instance::new(name, session_timeout)));
             type Serve = fn(
                 &Iceoryx2Options,

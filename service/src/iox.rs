@@ -36,8 +36,8 @@ pub type IoxListener = Listener<ipc::Service>;
 /// An event notifier.
 pub type IoxNotifier = Notifier<ipc::Service>;
 
-/// Largest reset payload and reset reply (bytes).
-pub const MAX_RESET_LEN: usize = 64 * 1024;
+/// Largest reset payload and reset reply (bytes), as for zenoh.
+pub use crate::wire::MAX_RESET_LEN;
 
 /// How to reach iceoryx2.
 #[derive(Debug, Clone, Default)]

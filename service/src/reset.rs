@@ -8,7 +8,7 @@ use adrc::{ControllerConfig, Schedule};
 use serde::{Deserialize, Serialize};
 
 use crate::status::Status;
-use crate::wire::PROTOCOL_VERSION;
+use crate::wire::{MAX_RESET_LEN, PROTOCOL_VERSION};
 
 /// The parameters of a session, as sent in a reset.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -44,8 +44,17 @@ impl ResetParameters {
         }
     }
 
-    /// Reads a payload (empty = defaults).
+    /// Reads a payload (empty = defaults); at most [`MAX_RESET_LEN`] bytes.
     pub fn decode(bytes: &[u8]) -> Result<Self, ResetError> {
+        if bytes.len() > MAX_RESET_LEN {
+            return Err(ResetError {
+                status: Status::MalformedReset,
+                message: format!(
+                    "reset payload of {} bytes is longer than {MAX_RESET_LEN}",
+                    bytes.len()
+                ),
+            });
+        }
         if bytes.iter().all(u8::is_ascii_whitespace) {
             return Ok(Self::default());
         }
@@ -107,5 +116,14 @@ mod tests {
         assert!(e.message.contains("controler"), "{}", e.message);
         let e = ResetParameters::decode(&[0xff, 0xfe]).unwrap_err();
         assert_eq!(e.status, Status::MalformedReset);
+        let e = ResetParameters::decode(&vec![b' '; MAX_RESET_LEN + 1]).unwrap_err();
+        assert_eq!(e.status, Status::MalformedReset);
+        assert!(e.message.contains("longer than 65536"), "{}", e.message);
+        // Nesting deeper than serde_json's limit is an error, not a stack overflow.
+        let deep = format!("{{\"trajectory\": {}{}}}", "[".repeat(20_000), "]".repeat(20_000));
+        assert_eq!(
+            ResetParameters::decode(deep.as_bytes()).unwrap_err().status,
+            Status::MalformedReset
+        );
     }
 }

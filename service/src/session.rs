@@ -1,12 +1,28 @@
 //! The lockstep session of one instance, independent of the transport: both
 //! servers hand their requests to [`Instance`], so they give the same torques to
-//! the bit. A step is the same call of [`adrc::Controller::step`] as in process,
-//! at the sample index the protocol carries, with t checked against
-//! [`adrc::sample_instant`].
+//! the bit. A step is the same computation as [`adrc::Controller::step`] in
+//! process ([`adrc::Controller::prepare`] then [`adrc::Controller::commit`], which
+//! is what `step` is made of), at the sample index the protocol carries, with t
+//! checked against [`adrc::sample_instant`].
+//!
+//! Hostile input never poisons an instance: every refusal changes nothing, a
+//! reply with status 0 carries only finite reals (a last guard between computing
+//! a sample and committing it), and a panic of the controller core — a bug, which
+//! the core's own checks should make impossible — is caught: it answers
+//! `controller_fault` (a step, and the session is ended, since its state can no
+//! longer be trusted) or `invalid_parameters` (a reset, the previous session kept),
+//! and the instance goes on serving. A reset's controller is built by
+//! [`Instance::prepare_reset`], which needs no instance: the servers run it on a
+//! thread of its own with a time limit ([`ResetBuilder`]), outside the instance's
+//! lock, so that not even a build that never ends (a bug of the core) holds up
+//! the transport, the other instances or this instance's running session.
 
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::{mpsc, Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 
-use adrc::{sample_instant, Controller, Measurement, StepError};
+use adrc::interface::OUTPUTS;
+use adrc::{sample_instant, Controller, Measurement, Sample, StepError};
 
 use crate::reset::ResetParameters;
 use crate::status::Status;
@@ -79,40 +95,60 @@ impl Instance {
     }
 
     /// Handles a reset payload: a new session on success; on error the previous
-    /// session (if any) is left as it was.
+    /// session (if any) is left as it was. [`Instance::prepare_reset`] then
+    /// [`Instance::start`]; the servers build on a thread of their own instead
+    /// ([`ResetBuilder`]), outside the instance's lock.
     pub fn reset(&mut self, payload: &[u8], now: Instant) -> ResetReply {
-        let params = match ResetParameters::decode(payload) {
-            Ok(p) => p,
-            Err(e) => {
-                tracing::warn!(instance = %self.name, status = %e.status, "reset refused: {}", e.message);
-                return ResetReply::new(e.status, e.message);
-            }
-        };
-        let (config, schedule) = params.resolve();
-        match Controller::new(&config, schedule) {
-            Ok(controller) => {
-                self.sessions_started += 1;
-                let number = self.sessions_started;
-                let replaced = self.session.is_some();
-                self.session = Some(Session {
-                    controller,
-                    number,
-                    last_activity: now,
-                });
-                tracing::info!(instance = %self.name, session = number, replaced, "session started");
-                ResetReply::new(
-                    Status::Ok,
-                    format!(
-                        "session {number} of instance {} started; send seq 0, 1, 2, ... with t = seq x {} s",
-                        self.name, config.sample_time
-                    ),
-                )
-            }
-            Err(e) => {
-                tracing::warn!(instance = %self.name, "reset refused: {e}");
-                ResetReply::new(Status::InvalidParameters, e.to_string())
-            }
+        match Self::prepare_reset(&self.name, payload) {
+            Ok(prepared) => self.start(prepared, now),
+            Err(reply) => reply,
         }
+    }
+
+    /// The first half of a reset, which needs no instance: decodes the payload of
+    /// a reset of instance `name` and builds its controller. The error is the
+    /// reply. A panic of the controller core is caught and refused.
+    pub fn prepare_reset(name: &str, payload: &[u8]) -> Result<PreparedReset, ResetReply> {
+        let params = ResetParameters::decode(payload).map_err(|e| {
+            tracing::warn!(instance = %name, status = %e.status, "reset refused: {}", e.message);
+            ResetReply::new(e.status, e.message)
+        })?;
+        let (config, schedule) = params.resolve();
+        let Ok(built) = catch_unwind(|| Controller::new(&config, schedule)) else {
+            tracing::error!(instance = %name, "reset refused: the controller core panicked (a bug)");
+            return Err(ResetReply::new(
+                Status::InvalidParameters,
+                "invalid configuration: the controller cannot be built from these parameters (an internal \
+                 error of the controller core, logged by the server)",
+            ));
+        };
+        built.map(|controller| PreparedReset { controller }).map_err(|e| {
+            tracing::warn!(instance = %name, "reset refused: {e}");
+            ResetReply::new(Status::InvalidParameters, e.to_string())
+        })
+    }
+
+    /// The second half of a reset: the prepared controller's session replaces any
+    /// previous one.
+    pub fn start(&mut self, prepared: PreparedReset, now: Instant) -> ResetReply {
+        let controller = prepared.controller;
+        let sample_time = controller.config().sample_time;
+        self.sessions_started += 1;
+        let number = self.sessions_started;
+        let replaced = self.session.is_some();
+        self.session = Some(Session {
+            controller,
+            number,
+            last_activity: now,
+        });
+        tracing::info!(instance = %self.name, session = number, replaced, "session started");
+        ResetReply::new(
+            Status::Ok,
+            format!(
+                "session {number} of instance {} started; send seq 0, 1, 2, ... with t = seq x {sample_time} s",
+                self.name
+            ),
+        )
     }
 
     /// Handles a step request as received over the wire (any length).
@@ -151,20 +187,195 @@ impl Instance {
             theta1: request.theta1,
             theta2: request.theta2,
         };
-        match session.controller.step(m) {
-            Ok(s) => {
+        let controller = &mut session.controller;
+        match catch_unwind(AssertUnwindSafe(|| advance(controller, m))) {
+            Ok(Ok(s)) => {
                 session.last_activity = now;
                 StepReply::ok(seq, &s)
             }
-            Err(StepError::NonFiniteMeasurement { .. }) | Err(StepError::NonFiniteReference { .. }) => {
-                StepReply::error(seq, Status::NonFiniteInput)
+            Ok(Err(Refusal::Step(e))) => {
+                let status = step_error_status(&e);
+                if status == Status::ControllerFault {
+                    tracing::warn!(instance = %self.name, seq, "step failed: {e}");
+                } else {
+                    tracing::debug!(instance = %self.name, seq, "step refused: {e}");
+                }
+                StepReply::error(seq, status)
             }
-            Err(e) => {
-                tracing::warn!(instance = %self.name, seq, "step failed: {e}");
+            Ok(Err(Refusal::NonFiniteOutput(name))) => {
+                tracing::error!(
+                    instance = %self.name,
+                    seq,
+                    "step refused: output {name} is not finite (the core let it through: a bug)"
+                );
+                StepReply::error(seq, Status::ControllerFault)
+            }
+            Err(_) => {
+                let s = self.session.take().expect("the session stepped");
+                tracing::error!(
+                    instance = %self.name,
+                    session = s.number,
+                    seq,
+                    "the controller core panicked (a bug): the session is ended"
+                );
                 StepReply::error(seq, Status::ControllerFault)
             }
         }
     }
+}
+
+/// A reset whose payload is decoded and whose controller is built
+/// ([`Instance::prepare_reset`]): what [`Instance::start`] makes a session of.
+#[derive(Debug)]
+pub struct PreparedReset {
+    controller: Controller,
+}
+
+/// The longest a server waits for the controller of a reset to be built; a
+/// build that takes longer (which the controller core's own bounds should make
+/// impossible) is refused.
+pub const RESET_BUILD_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// How a server prepares the resets of one instance: each controller is built on
+/// a thread of its own, within [`RESET_BUILD_TIMEOUT`], so that no reset,
+/// however hostile, blocks the server's transport threads or the instance's
+/// running session. A build that does not end in time is refused
+/// (`invalid_parameters`) and left to end on its own thread; until it has, the
+/// instance refuses its resets at once (so a build that never ends costs one
+/// thread per instance, never more).
+#[derive(Debug)]
+pub struct ResetBuilder {
+    name: String,
+    timeout: Duration,
+    /// The build that overran its time, if it has not ended yet.
+    overrun: Option<mpsc::Receiver<Result<PreparedReset, ResetReply>>>,
+}
+
+impl ResetBuilder {
+    /// The builder of instance `name`'s resets, with [`RESET_BUILD_TIMEOUT`].
+    pub fn new(name: &str) -> Self {
+        Self::with_timeout(name, RESET_BUILD_TIMEOUT)
+    }
+
+    /// As [`ResetBuilder::new`], with another time limit.
+    pub fn with_timeout(name: &str, timeout: Duration) -> Self {
+        Self {
+            name: name.to_owned(),
+            timeout,
+            overrun: None,
+        }
+    }
+
+    /// [`Instance::prepare_reset`] of `payload` on a thread of its own, within the
+    /// time limit; the error is the reply.
+    pub fn prepare(&mut self, payload: &[u8]) -> Result<PreparedReset, ResetReply> {
+        if let Some(previous) = &self.overrun {
+            match previous.try_recv() {
+                Err(mpsc::TryRecvError::Empty) => {
+                    tracing::warn!(instance = %self.name, "reset refused: an earlier build has not ended");
+                    return Err(ResetReply::new(
+                        Status::InvalidParameters,
+                        format!(
+                            "the controller of an earlier reset of instance {} is still being built (it took \
+                             longer than {:?}, an internal error of the controller core): this instance \
+                             takes a reset again once that build has ended",
+                            self.name, self.timeout
+                        ),
+                    ));
+                }
+                // Ended late (its result is dropped), or its thread is gone.
+                Ok(_) | Err(mpsc::TryRecvError::Disconnected) => self.overrun = None,
+            }
+        }
+        let (tx, rx) = mpsc::channel();
+        let (name, bytes) = (self.name.clone(), payload.to_vec());
+        let spawned = std::thread::Builder::new()
+            .name(format!("reset-{}", self.name))
+            .spawn(move || {
+                let _ = tx.send(Instance::prepare_reset(&name, &bytes));
+            });
+        if let Err(e) = spawned {
+            tracing::error!(instance = %self.name, "reset refused: cannot start a thread: {e}");
+            return Err(ResetReply::new(
+                Status::InvalidParameters,
+                format!("the server cannot build a controller now (no thread: {e})"),
+            ));
+        }
+        match rx.recv_timeout(self.timeout) {
+            Ok(result) => result,
+            Err(mpsc::RecvTimeoutError::Timeout) => {
+                tracing::error!(
+                    instance = %self.name,
+                    "reset refused: its controller was not built within {:?} (a bug of the controller core)",
+                    self.timeout
+                );
+                self.overrun = Some(rx);
+                Err(ResetReply::new(
+                    Status::InvalidParameters,
+                    format!(
+                        "invalid configuration: the controller was not built within {:?}: these parameters \
+                         are refused (an internal error of the controller core, logged by the server)",
+                        self.timeout
+                    ),
+                ))
+            }
+            Err(mpsc::RecvTimeoutError::Disconnected) => Err(ResetReply::new(
+                Status::InvalidParameters,
+                "invalid configuration: the controller cannot be built from these parameters (an internal \
+                 error of the server)",
+            )),
+        }
+    }
+}
+
+/// The status of a step the controller core refused: a measurement it cannot use
+/// is `non_finite_input`, anything else `controller_fault`.
+pub fn step_error_status(e: &StepError) -> Status {
+    match e {
+        StepError::NonFiniteMeasurement { .. }
+        | StepError::ImplausibleMeasurement { .. }
+        | StepError::NonFiniteReference { .. } => Status::NonFiniteInput,
+        StepError::NonFiniteTorque
+        | StepError::NonFiniteOutput { .. }
+        | StepError::NonFiniteState
+        | StepError::StaleSample { .. }
+        | StepError::InvalidState => Status::ControllerFault,
+    }
+}
+
+/// Why a step gave no sample.
+enum Refusal {
+    /// The controller core refused it.
+    Step(StepError),
+    /// The core computed a sample with this non-finite output (the last guard).
+    NonFiniteOutput(&'static str),
+}
+
+/// The first output of `sample` that is not finite, if any.
+fn non_finite_output(sample: &Sample) -> Option<&'static str> {
+    OUTPUTS
+        .iter()
+        .zip(sample.to_array())
+        .find(|(_, v)| !v.is_finite())
+        .map(|(signal, _)| signal.name)
+}
+
+/// One sample: computed, checked finite, then committed; on any refusal the
+/// controller is as it was.
+fn advance(controller: &mut Controller, m: Measurement) -> Result<Sample, Refusal> {
+    let pending = controller.prepare(m).map_err(Refusal::Step)?;
+    if let Some(name) = non_finite_output(&pending.sample) {
+        return Err(Refusal::NonFiniteOutput(name));
+    }
+    controller.commit(&pending).map_err(Refusal::Step)
+}
+
+/// Locks an instance shared between a server's threads. A panic while the lock
+/// was held (which [`Instance`] itself catches, so only a bug of this crate
+/// could cause) does not make the instance unusable: its state is consistent
+/// between requests, so the lock is taken over.
+pub fn lock(instance: &Mutex<Instance>) -> MutexGuard<'_, Instance> {
+    instance.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
 #[cfg(test)]
@@ -280,6 +491,250 @@ mod tests {
             Some(Status::NoSession)
         );
         assert!(!inst.has_session());
+    }
+
+    /// The reset reply to `payload` on a fresh instance, and how long it took.
+    fn reset_reply(payload: &str) -> (ResetReply, Duration) {
+        let mut inst = Instance::new("t", Duration::from_secs(5));
+        let started = Instant::now();
+        let r = inst.reset(payload.as_bytes(), started);
+        (r, started.elapsed())
+    }
+
+    #[test]
+    fn a_gravity_of_1e308_is_refused_at_once_naming_the_key() {
+        let (r, took) = reset_reply(r#"{"controller":{"model":{"g":1e308}}}"#);
+        assert_eq!(r.status, Status::InvalidParameters.code(), "{}", r.message);
+        assert!(r.message.contains("controller.model.g"), "{}", r.message);
+        assert!(took < Duration::from_secs(1), "took {took:?}");
+    }
+
+    #[test]
+    fn hostile_parameters_are_refused_naming_the_key() {
+        for (payload, key) in [
+            (
+                r#"{"controller":{"sample_time":1e300}}"#,
+                "controller.sample_time",
+            ),
+            (
+                r#"{"controller":{"control":{"omega_c":1e100}}}"#,
+                "controller.control.omega_c",
+            ),
+            (
+                r#"{"controller":{"luenberger":{"omega_o":1e200}}}"#,
+                "controller.luenberger.omega_o",
+            ),
+            (
+                r#"{"controller":{"discretisation":"zero_order_hold","sample_time":1e100}}"#,
+                "controller.sample_time",
+            ),
+            (
+                r#"{"trajectory":{"initial":0,"segments":[{"start":0,"end":1e-300,"target":-0.3}]}}"#,
+                "trajectory.segments[0]",
+            ),
+            (
+                r#"{"controller":{"model":{"l1":1e200,"lc1":1e200}}}"#,
+                "controller.model.l1",
+            ),
+            (r#"{"controller":{"torque_limit":-1}}"#, "controller.torque_limit"),
+            (
+                r#"{"controller":{"eso":{"extended_states":1000000}}}"#,
+                "controller.eso.extended_states",
+            ),
+        ] {
+            let (r, took) = reset_reply(payload);
+            assert_eq!(
+                r.status,
+                Status::InvalidParameters.code(),
+                "{payload}: {}",
+                r.message
+            );
+            assert!(r.message.contains(key), "{payload}: {}", r.message);
+            assert!(took < Duration::from_secs(1), "{payload} took {took:?}");
+        }
+    }
+
+    /// A configuration in range on which the core panics (nalgebra's matrix
+    /// exponential, for the exact discretisation of a fast ESO: reported, to be
+    /// refused by the core): the reset is refused, the session before it kept, and
+    /// the instance serves on.
+    #[test]
+    fn a_panic_of_the_core_is_a_refused_reset() {
+        let (mut inst, now) = started();
+        assert_eq!(inst.step(&request(0, FRAC_PI_2, 0.0), now).status, 0);
+        let payload =
+            br#"{"controller":{"discretisation":"zero_order_hold","eso":{"alpha1":100,"extended_states":12}}}"#;
+        let r = inst.reset(payload, now);
+        assert_eq!(
+            Status::from_code(r.status),
+            Some(Status::InvalidParameters),
+            "{}",
+            r.message
+        );
+        assert!(r.message.contains("controller"), "{}", r.message);
+        assert_eq!(inst.step(&request(1, FRAC_PI_2, 0.0), now).status, 0);
+        assert_eq!(inst.reset(b"", now).status, 0);
+        assert_eq!(inst.step(&request(0, FRAC_PI_2, 0.0), now).status, 0);
+    }
+
+    #[test]
+    fn the_builder_gives_the_replies_of_the_instance() {
+        let mut builder = ResetBuilder::new("t");
+        for payload in [
+            &b""[..],
+            br#"{"controller":{"torque_limit":2.0}}"#,
+            br#"{"controller":{"model":{"g":1e308}}}"#,
+            b"{not json",
+            br#"{"version":7}"#,
+        ] {
+            let now = Instant::now();
+            let mut a = Instance::new("t", Duration::from_secs(5));
+            let mut b = Instance::new("t", Duration::from_secs(5));
+            let direct = a.reset(payload, now);
+            let built = match builder.prepare(payload) {
+                Ok(p) => b.start(p, now),
+                Err(r) => r,
+            };
+            assert_eq!(direct, built, "{}", String::from_utf8_lossy(payload));
+            assert_eq!(
+                a.step(&request(0, FRAC_PI_2, 0.1), now),
+                b.step(&request(0, FRAC_PI_2, 0.1), now)
+            );
+        }
+    }
+
+    #[test]
+    fn a_build_over_its_time_is_refused_and_holds_off_the_next_until_it_ends() {
+        let mut builder = ResetBuilder::with_timeout("t", Duration::ZERO);
+        let r = builder.prepare(b"").unwrap_err();
+        assert_eq!(Status::from_code(r.status), Some(Status::InvalidParameters));
+        assert!(r.message.contains("not built within"), "{}", r.message);
+        // Once the late build has ended, resets are taken again.
+        builder.timeout = Duration::from_secs(5);
+        let started = Instant::now();
+        loop {
+            match builder.prepare(b"") {
+                Ok(_) => break,
+                Err(r) => assert!(r.message.contains("still being built"), "{}", r.message),
+            }
+            assert!(
+                started.elapsed() < Duration::from_secs(5),
+                "the late build never ended"
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// A session with a torque limit of 2 N·m, at rest upright for steps 0..3.
+    fn limited() -> (Instance, Instant) {
+        let now = Instant::now();
+        let mut inst = Instance::new("t", Duration::from_secs(5));
+        let r = inst.reset(br#"{"controller":{"torque_limit":2.0}}"#, now);
+        assert_eq!(r.status, 0, "{}", r.message);
+        for k in 0..3 {
+            assert_eq!(inst.step(&request(k, FRAC_PI_2, 0.0), now).status, 0);
+        }
+        (inst, now)
+    }
+
+    #[test]
+    fn implausible_angles_are_non_finite_input_and_poison_nothing() {
+        for (theta1, theta2) in [
+            (1e308, 1e308),
+            (1e300, 0.0),
+            (FRAC_PI_2, -1e300),
+            (adrc::interface::MAX_ABS_ANGLE * (1.0 + 1e-15), 0.0),
+            (f64::MAX, f64::MIN),
+        ] {
+            let (mut inst, now) = limited();
+            let r = inst.step(&request(3, theta1, theta2), now);
+            assert_eq!(r.status(), Some(Status::NonFiniteInput), "({theta1}, {theta2})");
+            assert_eq!(r.signals(), [0.0; OUTPUT_COUNT]);
+            let (mut clean, _) = limited();
+            for k in 3..400 {
+                let (a, b) = (FRAC_PI_2 + 0.01 * (k as f64 * 0.01).sin(), 0.0);
+                let got = inst.step(&request(k, a, b), now);
+                let want = clean.step(&request(k, a, b), now);
+                assert_eq!(got.status, 0, "k = {k}");
+                assert_eq!(
+                    got.encode(),
+                    want.encode(),
+                    "({theta1}, {theta2}) poisoned the session at k = {k}"
+                );
+            }
+        }
+        // Exactly four turns is still a measurement.
+        let (mut inst, now) = limited();
+        let edge = inst.step(&request(3, adrc::interface::MAX_ABS_ANGLE, 0.0), now);
+        assert_eq!(edge.status, 0);
+    }
+
+    #[test]
+    fn every_step_error_has_its_status() {
+        let name = "theta1";
+        for (e, status) in [
+            (
+                StepError::NonFiniteMeasurement {
+                    name,
+                    value: f64::NAN,
+                },
+                Status::NonFiniteInput,
+            ),
+            (
+                StepError::ImplausibleMeasurement { name, value: 1e300 },
+                Status::NonFiniteInput,
+            ),
+            (
+                StepError::NonFiniteReference {
+                    name,
+                    value: f64::NAN,
+                },
+                Status::NonFiniteInput,
+            ),
+            (StepError::NonFiniteTorque, Status::ControllerFault),
+            (
+                StepError::NonFiniteOutput { name: "tau1" },
+                Status::ControllerFault,
+            ),
+            (StepError::NonFiniteState, Status::ControllerFault),
+            (
+                StepError::StaleSample {
+                    prepared: 0,
+                    current: 1,
+                },
+                Status::ControllerFault,
+            ),
+            (StepError::InvalidState, Status::ControllerFault),
+        ] {
+            assert_eq!(step_error_status(&e), status, "{e}");
+        }
+    }
+
+    #[test]
+    fn the_last_guard_sees_every_non_finite_output() {
+        assert_eq!(non_finite_output(&Sample::default()), None);
+        for (i, signal) in OUTPUTS.iter().enumerate() {
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                let mut values = [0.5; OUTPUT_COUNT];
+                values[i] = bad;
+                assert_eq!(non_finite_output(&Sample::from_array(values)), Some(signal.name));
+            }
+        }
+    }
+
+    #[test]
+    fn a_poisoned_lock_is_taken_over() {
+        let shared = std::sync::Arc::new(Mutex::new(Instance::new("t", Duration::from_secs(5))));
+        let s = shared.clone();
+        let _ = std::thread::spawn(move || {
+            let _guard = s.lock().unwrap();
+            panic!("poison the lock (expected in this test)");
+        })
+        .join();
+        assert!(shared.is_poisoned());
+        let now = Instant::now();
+        assert_eq!(lock(&shared).reset(b"", now).status, 0);
+        assert_eq!(lock(&shared).step(&request(0, FRAC_PI_2, 0.0), now).status, 0);
     }
 
     #[test]

@@ -53,8 +53,10 @@ status_table! {
     4 => OutOfSequence, "out_of_sequence": "`seq` is not the next expected sample index (a gap or a repeat).";
     5 => BadTime, "bad_time": "`t` is not `seq × sample_time` within 1e-9 s (the server's \
         `session::STEP_TIME_TOLERANCE_S`).";
-    6 => NonFiniteInput, "non_finite_input": "`t`, `theta1` or `theta2` is NaN or infinite.";
-    7 => ControllerFault, "controller_fault": "the controller produced no finite torque (its estimates diverged).";
+    6 => NonFiniteInput, "non_finite_input": "`t`, `theta1` or `theta2` is NaN, ±∞ or (an angle) beyond ±4 turns \
+        (8π rad, `adrc::interface::MAX_ABS_ANGLE`): no measurement of a Pendubot.";
+    7 => ControllerFault, "controller_fault": "the controller produced no finite torque, output or state (its \
+        estimates diverged); nothing changed.";
     8 => MalformedReset, "malformed_reset": "the reset payload is not valid UTF-8 JSON of the documented shape.";
     9 => InvalidParameters, "invalid_parameters": "the reset parameters are out of range (the message names the key).";
 }

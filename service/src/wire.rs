@@ -22,6 +22,13 @@ pub const STEP_REQUEST_LEN: usize = 32;
 pub const STEP_REPLY_LEN: usize = 56;
 /// The `seq` of a reply to a request too short or too long to read a `seq` from.
 pub const SEQ_UNKNOWN: u64 = u64::MAX;
+/// Largest reset payload (bytes), over either transport; a longer one is
+/// `malformed_reset`. A reset reply is never longer either: its message is at
+/// most [`MAX_RESET_MESSAGE_LEN`] bytes.
+pub const MAX_RESET_LEN: usize = 64 * 1024;
+/// Largest message of a reset reply (bytes of UTF-8); a longer one is cut at a
+/// character boundary and ends with `...`.
+pub const MAX_RESET_MESSAGE_LEN: usize = 1024;
 
 /// A step request: the measurement of sample `seq` (32 bytes).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, ZeroCopySend)]
@@ -159,11 +166,22 @@ pub struct ResetReply {
 }
 
 impl ResetReply {
-    /// A reply with `status` and `message`.
+    /// A reply with `status` and `message`, the message cut to
+    /// [`MAX_RESET_MESSAGE_LEN`] bytes.
     pub fn new(status: Status, message: impl Into<String>) -> Self {
+        let mut message = message.into();
+        if message.len() > MAX_RESET_MESSAGE_LEN {
+            const ELLIPSIS: &str = "...";
+            let mut end = MAX_RESET_MESSAGE_LEN - ELLIPSIS.len();
+            while !message.is_char_boundary(end) {
+                end -= 1;
+            }
+            message.truncate(end);
+            message.push_str(ELLIPSIS);
+        }
         Self {
             status: status.code(),
-            message: message.into(),
+            message,
         }
     }
 
@@ -218,6 +236,32 @@ pub mod names {
     pub struct InvalidInstanceName {
         /// The name as given.
         pub name: String,
+    }
+
+    /// A list of instances that one server cannot serve.
+    #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+    pub enum InvalidInstances {
+        /// A name that is no instance name.
+        #[error(transparent)]
+        Name(#[from] InvalidInstanceName),
+        /// A name given more than once.
+        #[error(
+            "instance {0:?} is given more than once: each instance is served once, with its own session"
+        )]
+        Duplicate(String),
+    }
+
+    /// Checks the instances of one server: each a valid name ([`validate_instance`]),
+    /// none twice.
+    pub fn validate_instances<S: AsRef<str>>(instances: &[S]) -> Result<(), InvalidInstances> {
+        let mut seen = std::collections::HashSet::new();
+        for name in instances.iter().map(AsRef::as_ref) {
+            validate_instance(name)?;
+            if !seen.insert(name) {
+                return Err(InvalidInstances::Duplicate(name.to_owned()));
+            }
+        }
+        Ok(())
     }
 
     /// Checks an instance name: 1 to [`MAX_INSTANCE_LEN`] characters of `A-Z a-z 0-9 _ -`, so that it
@@ -350,6 +394,14 @@ mod tests {
         assert_eq!(&bytes[..8], &9u64.to_le_bytes());
         assert_eq!(ResetReply::decode(&bytes), Some(r));
         assert_eq!(ResetReply::decode(&[1, 2, 3]), None);
+        // A long message is cut at a character boundary.
+        let long = ResetReply::new(Status::MalformedReset, "é".repeat(MAX_RESET_MESSAGE_LEN));
+        assert!(
+            long.message.len() <= MAX_RESET_MESSAGE_LEN,
+            "{}",
+            long.message.len()
+        );
+        assert!(long.message.ends_with("é..."));
     }
 
     #[test]
@@ -364,5 +416,18 @@ mod tests {
             "invalid instance name \"a b\": use 1 to 64 characters of A-Z, a-z, 0-9, '_' and '-'"
         );
         assert_eq!(names::step("a"), "pendubot/adrc/v1/a/step");
+    }
+
+    #[test]
+    fn instance_lists() {
+        assert!(names::validate_instances(&["a", "b", "A"]).is_ok());
+        assert!(names::validate_instances::<&str>(&[]).is_ok());
+        let e = names::validate_instances(&["a", "b", "a"]).unwrap_err();
+        assert_eq!(e, names::InvalidInstances::Duplicate("a".into()));
+        assert!(e.to_string().contains("\"a\" is given more than once"), "{e}");
+        assert!(matches!(
+            names::validate_instances(&["a", "a/b"]),
+            Err(names::InvalidInstances::Name(_))
+        ));
     }
 }

@@ -283,6 +283,7 @@ fn protocol_drifts(doc: &str) -> Vec<String> {
     layout_drifts(&mut d, doc);
     example_drifts(&mut d, doc, &prose);
     status_drifts(&mut d, &statuses, &prose);
+    limit_drifts(&mut d, &statuses, &prose);
     #[cfg(feature = "server")]
     tolerance_drifts(&mut d, doc, &statuses);
     d.0
@@ -399,6 +400,40 @@ fn status_drifts(d: &mut Drifts, statuses: &[Vec<String>], prose: &str) {
     d.require(
         "§3: the first reserved code",
         prose.contains(&format!("Codes {} and above are reserved", Status::ALL.len())),
+    );
+}
+
+/// §2.3, §2.4, §3: the limits of the inputs: the largest angle (four turns) that
+/// `non_finite_input` refuses beyond, the longest reset payload and reset message.
+fn limit_drifts(d: &mut Drifts, statuses: &[Vec<String>], prose: &str) {
+    let turns = adrc::interface::MAX_ABS_ANGLE / std::f64::consts::TAU;
+    let beyond = format!("beyond ±{turns} turns ({}π rad)", 2.0 * turns);
+    d.require(
+        &format!("§3: non_finite_input names the angles {beyond}"),
+        statuses
+            .iter()
+            .any(|r| r[1] == Status::NonFiniteInput.name() && r[2].ends_with(&beyond)),
+    );
+    d.require(
+        &format!("§3: the largest angle is |θ| > {}π rad", 2.0 * turns),
+        prose.contains(&format!("|θ| > {}π rad", 2.0 * turns)),
+    );
+    d.require(
+        &format!(
+            "§2.3: a reset payload of at most {} bytes",
+            service::wire::MAX_RESET_LEN
+        ),
+        prose.contains(&format!("of at most {} bytes", service::wire::MAX_RESET_LEN)),
+    );
+    d.require(
+        &format!(
+            "§2.4: a reset message of at most {} bytes",
+            service::wire::MAX_RESET_MESSAGE_LEN
+        ),
+        prose.contains(&format!(
+            "(at most {} bytes)",
+            service::wire::MAX_RESET_MESSAGE_LEN
+        )),
     );
 }
 
@@ -553,6 +588,10 @@ fn the_checks_see_drift() {
         ("fc a9 f1 d2 4d 62 50 3f", "fc a9 f1 d2 4d 62 50 3e"),
         ("by 40 zero bytes", "by 48 zero bytes"),
         ("| 0 | 8 | u64 | `status` (§3)", "| 0 | 4 | u32 | `status` (§3)"),
+        ("is beyond ±4 turns (8π rad) |", "is beyond ±2 turns (4π rad) |"),
+        ("when |θ| > 8π rad", "when |θ| > 4π rad"),
+        ("of at most 65536 bytes", "of at most 4096 bytes"),
+        ("(at most 1024 bytes)", "(at most 512 bytes)"),
         #[cfg(feature = "server")]
         ("must match within 1e-9 s", "must match within 1e-6 s"),
     ];

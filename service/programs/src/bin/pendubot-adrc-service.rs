@@ -7,11 +7,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use anyhow::{anyhow, bail};
+use anyhow::anyhow;
 use clap::{Parser, ValueEnum};
-use service::args::{Iceoryx2Args, ZenohArgs};
+use service::args::{Iceoryx2Args, ZenohArgs, SESSION_TIMEOUT};
 use service::iceoryx2_server::Iceoryx2Server;
 use service::iox::Iceoryx2Options;
+use service::wire::names;
 use service::zenoh_config::{ZenohOptions, DEFAULT_ENDPOINT};
 use service::zenoh_server::ZenohServer;
 
@@ -32,7 +33,8 @@ struct Args {
     /// Transport to serve on.
     #[arg(long, value_enum)]
     transport: TransportKind,
-    /// Instance name (repeat for several instances, each with its own session).
+    /// Instance name (repeat for several instances, each with its own session;
+    /// each name once).
     #[arg(long = "instance", required = true)]
     instances: Vec<String>,
     /// zenoh endpoint to listen on, repeatable (default tcp/127.0.0.1:7447 unless
@@ -48,8 +50,8 @@ struct Args {
     /// Turn zenoh multicast scouting on (off by default).
     #[arg(long)]
     multicast_scouting: bool,
-    /// Free a session whose client has been silent this long (s).
-    #[arg(long, default_value_t = 5.0)]
+    /// Free a session whose client has been silent this long (s, 1 ms to 1 day).
+    #[arg(long, default_value_t = 5.0, allow_hyphen_values = true, value_parser = |s: &str| SESSION_TIMEOUT.parse(s))]
     session_timeout: f64,
     // --iceoryx2-prefix
     #[command(flatten)]
@@ -61,10 +63,11 @@ struct Args {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    if !(args.session_timeout.is_finite() && args.session_timeout > 0.0) {
-        bail!("--session-timeout must be positive, got {}", args.session_timeout);
-    }
-    let timeout = Duration::from_secs_f64(args.session_timeout);
+    // Everything given is checked before anything is opened.
+    let timeout = SESSION_TIMEOUT
+        .duration(args.session_timeout)
+        .map_err(|e| anyhow!("--session-timeout {e}"))?;
+    names::validate_instances(&args.instances).map_err(|e| anyhow!("--instance: {e}"))?;
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))

@@ -15,6 +15,7 @@ use clap::{Parser, Subcommand};
 use iceoryx2::port::client::Client;
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
+use service::args::SecondsRange;
 use service::client::{Iceoryx2Transport, ZenohTransport};
 use service::iox::{reply_event, service_name, wait_events, Iceoryx2Options, IoxListener, IoxNotifier};
 use service::stats::{RoundTripSummary, RoundTrips};
@@ -42,11 +43,11 @@ const ECHO: &str = "bench/echo";
 struct Args {
     #[command(subcommand)]
     command: Option<Cmd>,
-    /// Paced run length (s) (1 kHz).
-    #[arg(long, default_value_t = 60.0)]
+    /// Paced run length (s) (1 kHz; 1 ms to 1 hour).
+    #[arg(long, default_value_t = 60.0, allow_hyphen_values = true, value_parser = |s: &str| DURATION.parse(s))]
     duration: f64,
-    /// Back-to-back round trips.
-    #[arg(long, default_value_t = 60_000)]
+    /// Back-to-back round trips (1 to 10^7).
+    #[arg(long, default_value_t = 60_000, allow_hyphen_values = true, value_parser = clap::value_parser!(u64).range(1..=MAX_BACK_TO_BACK))]
     back_to_back: u64,
     /// Spin instead of blocking: iceoryx2 on both sides, zenoh in the client
     /// (and the pacing between slots).
@@ -60,10 +61,21 @@ struct Args {
     /// threads that wake each other on one CPU or on two, a different latency).
     #[arg(long)]
     pin: bool,
-    /// Only these transports (`zenoh`, `iceoryx2`); default both.
-    #[arg(long)]
+    /// Only this transport; default both.
+    #[arg(long, value_parser = ["zenoh", "iceoryx2"])]
     only: Option<String>,
 }
+
+/// `--duration`: 1 ms to 1 hour of paced round trips (at most 3.6 million, each
+/// recorded).
+const DURATION: SecondsRange = SecondsRange {
+    min: 1e-3,
+    max: 3_600.0,
+    words: "1 ms to 1 hour",
+};
+
+/// The most `--back-to-back` round trips (each recorded).
+const MAX_BACK_TO_BACK: u64 = 10_000_000;
 
 #[derive(Debug, Subcommand)]
 enum Cmd {
@@ -256,6 +268,8 @@ fn measure(
     }
     let start = Instant::now();
     let total = n * links.len() as u64;
+    // Fewer round trips than a block: one block each, so that every link gets its n.
+    let chunk = chunk.clamp(1, n.max(1));
     for slot in 0..total {
         let i = ((slot / chunk) % links.len() as u64) as usize;
         if slot % chunk == 0 {
