@@ -6,6 +6,9 @@ use nalgebra::DMatrix;
 
 use crate::observer::MAX_ESO_ORDER;
 
+/// The largest 1-norm of [[A, B], [0, 0]]·h whose exponential is computed.
+pub const MAX_NORM: f64 = 1e6;
+
 /// A discretised linear system with at most [`MAX_ESO_ORDER`] states and two inputs,
 /// stored in fixed arrays so that a sample never allocates.
 #[derive(Debug, Clone, PartialEq)]
@@ -19,7 +22,8 @@ impl ZohStep {
     /// Φ and Ψ for ẋ = A x + B u (A: n×n, B: n×2) and a sample of `h` seconds, from the
     /// exponential of the block matrix [[A, B], [0, 0]]·h (Van Loan).
     ///
-    /// `None` when the exponential cannot be computed: an entry is not finite, or
+    /// `None` when the exponential cannot be computed: an entry is not finite, the
+    /// 1-norm exceeds [`MAX_NORM`], or
     /// nalgebra's Padé approximant meets a singular matrix (nalgebra's `exp` has no
     /// fallible form and panics then; the panic is caught here, so that no
     /// parameter can make building a controller panic).
@@ -29,7 +33,15 @@ impl ZohStep {
         let mut block = DMatrix::zeros(n + 2, n + 2);
         block.view_mut((0, 0), (n, n)).copy_from(&(a * h));
         block.view_mut((0, n), (n, 2)).copy_from(&(b * h));
-        if !block.iter().all(|v| v.is_finite()) {
+        // nalgebra's exp squares ⌈log2(‖M‖)⌉-ish times and forms M⁶ for its
+        // estimates: a norm whose powers overflow makes it loop without end (found
+        // by the FMI fuzzer). An observer a million times faster than its sample
+        // period is no observer: refuse it before.
+        let norm = block
+            .column_iter()
+            .map(|c| c.iter().map(|v| v.abs()).sum::<f64>())
+            .fold(0.0, f64::max);
+        if !(norm.is_finite() && norm <= MAX_NORM) {
             return None;
         }
         let e = std::panic::catch_unwind(|| block.exp()).ok()?;

@@ -230,3 +230,23 @@ fn extreme_plausible_measurements_stay_finite() {
         }
     }
 }
+
+/// Found by the FMI fuzzer: a zero-order hold whose matrix exponential
+/// overflows (T_s = 0.3545 s, α1 = 100, 14 extended states) made nalgebra's `exp`
+/// loop without end; it is refused at once.
+#[test]
+fn a_zero_order_hold_whose_exponential_overflows_is_refused() {
+    let mut c = ControllerConfig {
+        sample_time: 0.3545258910473927,
+        discretisation: Discretisation::ZeroOrderHold,
+        ..ControllerConfig::default()
+    };
+    c.eso.alpha1 = 100.0;
+    c.eso.extended_states = 14;
+    refused_naming(
+        "ZOH of an overflowing exponential",
+        c,
+        None,
+        "controller.discretisation",
+    );
+}

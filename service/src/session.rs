@@ -249,6 +249,8 @@ pub struct ResetBuilder {
     timeout: Duration,
     /// The build that overran its time, if it has not ended yet.
     overrun: Option<mpsc::Receiver<Result<PreparedReset, ResetReply>>>,
+    /// What builds: [`Instance::prepare_reset`] (a slower one in the tests).
+    build: fn(&str, &[u8]) -> Result<PreparedReset, ResetReply>,
 }
 
 impl ResetBuilder {
@@ -263,6 +265,7 @@ impl ResetBuilder {
             name: name.to_owned(),
             timeout,
             overrun: None,
+            build: Instance::prepare_reset,
         }
     }
 
@@ -288,11 +291,11 @@ impl ResetBuilder {
             }
         }
         let (tx, rx) = mpsc::channel();
-        let (name, bytes) = (self.name.clone(), payload.to_vec());
+        let (name, bytes, build) = (self.name.clone(), payload.to_vec(), self.build);
         let spawned = std::thread::Builder::new()
             .name(format!("reset-{}", self.name))
             .spawn(move || {
-                let _ = tx.send(Instance::prepare_reset(&name, &bytes));
+                let _ = tx.send(build(&name, &bytes));
             });
         if let Err(e) = spawned {
             tracing::error!(instance = %self.name, "reset refused: cannot start a thread: {e}");
@@ -554,10 +557,10 @@ mod tests {
         }
     }
 
-    /// A configuration in range on which the core panics (nalgebra's matrix
-    /// exponential, for the exact discretisation of a fast ESO: reported, to be
-    /// refused by the core): the reset is refused, the session before it kept, and
-    /// the instance serves on.
+    /// A configuration in range on which the core panicked (nalgebra's matrix
+    /// exponential, for the exact discretisation of a fast ESO; found by the FMU
+    /// fuzzer): whether the core refuses it or panics, the reset is refused, the
+    /// session before it kept, and the instance serves on.
     #[test]
     fn a_panic_of_the_core_is_a_refused_reset() {
         let (mut inst, now) = started();
@@ -605,24 +608,26 @@ mod tests {
 
     #[test]
     fn a_build_over_its_time_is_refused_and_holds_off_the_next_until_it_ends() {
-        let mut builder = ResetBuilder::with_timeout("t", Duration::ZERO);
+        let mut builder = ResetBuilder::with_timeout("t", Duration::from_millis(50));
+        builder.build = |name, payload| {
+            std::thread::sleep(Duration::from_millis(400));
+            Instance::prepare_reset(name, payload)
+        };
         let r = builder.prepare(b"").unwrap_err();
         assert_eq!(Status::from_code(r.status), Some(Status::InvalidParameters));
-        assert!(r.message.contains("not built within"), "{}", r.message);
-        // Once the late build has ended, resets are taken again.
-        builder.timeout = Duration::from_secs(5);
+        assert!(r.message.contains("not built within 50ms"), "{}", r.message);
+        // Until the late build has ended, every reset is refused at once.
         let started = Instant::now();
-        loop {
-            match builder.prepare(b"") {
-                Ok(_) => break,
-                Err(r) => assert!(r.message.contains("still being built"), "{}", r.message),
-            }
-            assert!(
-                started.elapsed() < Duration::from_secs(5),
-                "the late build never ended"
-            );
-            std::thread::sleep(Duration::from_millis(10));
-        }
+        let r = builder.prepare(b"").unwrap_err();
+        assert!(r.message.contains("still being built"), "{}", r.message);
+        assert!(started.elapsed() < Duration::from_millis(40));
+        // Then they are taken again.
+        std::thread::sleep(Duration::from_millis(500));
+        builder.build = Instance::prepare_reset;
+        builder.timeout = Duration::from_secs(5);
+        let mut inst = Instance::new("t", Duration::from_secs(5));
+        let prepared = builder.prepare(b"").expect("a build after the late one ended");
+        assert_eq!(inst.start(prepared, Instant::now()).status, 0);
     }
 
     /// A session with a torque limit of 2 N·m, at rest upright for steps 0..3.

@@ -1387,26 +1387,48 @@ fn the_plant_fmu_survives_hostile_call_sequences() {
     fuzz(fmu_models::plant::description(), PLANT_CASES);
 }
 
-/// Found by the fuzzer (case seed 743768650268, call #74): one fmi2DoStep of
-/// 10^4 s at T_s = 1 ms, the 10^7 samples `fmu_export::time::MAX_SAMPLES_PER_STEP`
-/// allows, runs for longer than the 2 s a call may take. Ignored until the bound
-/// is lowered (or made a bound on time) in fmu/export; the fuzzer keeps its
-/// largest honest step at 10^6 samples meanwhile.
+/// Found by the fuzzer (case seeds 743768650268 and 743768697332): one fmi2DoStep
+/// of many samples runs for longer than the 2 s a call may take. The plumbing
+/// bounds a step to `fmu_export::time::MAX_SAMPLES_PER_STEP` = 10^7 samples, but
+/// the time of a sample depends on the parameters and on the load: on the 2-core
+/// development machine (release) 10^7 forward-Euler samples took 1.8 s alone and
+/// 2.3 s beside another test, 10^6 zero-order-hold samples 0.26 s alone and 2.1 s
+/// under load. Ignored until the bound is lowered (10^6?) or made a bound on time
+/// in fmu/export; the fuzzer keeps its steps at 10^6 samples meanwhile.
 #[test]
-#[ignore = "known: a step of 10^7 controller samples takes more than 2 s (fmu_export::time::MAX_SAMPLES_PER_STEP)"]
+#[ignore = "known: a step of the most samples the plumbing allows takes more than 2 s"]
 fn the_largest_step_returns_within_the_call_timeout() {
     let (_dir, fmu) = unpacked(&fmu_models::controller::description());
-    for n in [1_000_000u64, 10_000_000] {
-        let mut i = fmu.instantiate("big-step", false).unwrap();
-        i.setup_experiment(0.0, None).unwrap();
-        i.enter_initialization_mode().unwrap();
-        i.exit_initialization_mode().unwrap();
-        let started = Instant::now();
-        i.do_step(0.0, n as f64 * 1e-3).unwrap();
-        let took = started.elapsed();
-        eprintln!("fmi2DoStep of {n} samples: {took:?}");
-        assert!(took <= call_timeout(), "fmi2DoStep of {n} samples took {took:?}");
+    let mut slow = Vec::new();
+    for (discretisation, states) in [(0, 6), (1, 6), (1, 14)] {
+        for n in [100_000u64, 1_000_000, 10_000_000] {
+            let mut i = fmu.instantiate("big-step", false).unwrap();
+            i.setup_experiment(0.0, None).unwrap();
+            i.enter_initialization_mode().unwrap();
+            let int = |name: &str| fmu.integer_vr(name).unwrap();
+            i.set_integer(
+                &[int("discretisation"), int("eso_extended_states")],
+                &[discretisation, states],
+            )
+            .unwrap();
+            if i.exit_initialization_mode().is_err() {
+                continue;
+            }
+            let started = Instant::now();
+            let done = i.do_step(0.0, n as f64 * 1e-3);
+            let took = started.elapsed();
+            eprintln!("discretisation {discretisation}, {states} extended states: {n} samples in {took:?} ({done:?})");
+            if took > call_timeout() {
+                slow.push(format!(
+                    "{n} samples (discretisation {discretisation}, {states} states): {took:?}"
+                ));
+            }
+            if took > 4 * call_timeout() {
+                break;
+            }
+        }
     }
+    assert!(slow.is_empty(), "steps over {:?}: {slow:?}", call_timeout());
 }
 
 /// Found by the fuzzer (case seed 743768661524, the 11763rd case, beyond the ones
@@ -1447,9 +1469,9 @@ fn a_zero_order_hold_of_a_fast_eso_is_refused_not_a_panic() {
 /// inside `adrc::discrete::ZohStep::new`. The same configuration hangs `pendubot
 /// run --config` and a service reset (which the service now refuses after
 /// `session::RESET_BUILD_TIMEOUT`, see service/programs/tests/hostile.rs).
-/// Ignored until adrc refuses it (e.g. by bounding the norm of A·h before `exp`).
+/// adrc/src/discrete.rs now bounds the norm of A·h before `exp` and refuses it
+/// (`controller.discretisation`).
 #[test]
-#[ignore = "known: adrc::Controller::new does not return for ZOH, T_s = 0.3545 s, alpha1 = 100, 14 extended states"]
 fn a_zero_order_hold_whose_exponential_overflows_is_refused_in_time() {
     let (_dir, fmu) = unpacked(&fmu_models::controller::description());
     let mut i = fmu.instantiate("zoh-hang", false).unwrap();

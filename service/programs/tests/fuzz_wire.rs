@@ -38,7 +38,8 @@
 //! request (with `--nocapture`), `FUZZ_WIRE_REQUESTS=<n>` changes its length.
 //! A panic in the server (a bug of the service or of the controller core, which
 //! the service catches and answers as an error) fails the sequence at the
-//! request that caused it.
+//! request that caused it; only the panic the core catches itself on purpose
+//! (nalgebra's matrix exponential, in `adrc::discrete`) is let through.
 
 mod common;
 
@@ -560,9 +561,13 @@ fn count_core_panics() {
     ONCE.call_once(|| {
         let report = std::panic::take_hook();
         std::panic::set_hook(Box::new(move |info| {
-            let ours = info
-                .location()
-                .is_some_and(|l| l.file().contains("programs/tests/"));
+            // These tests' own assertions, and the one panic the core catches
+            // itself on purpose (nalgebra's matrix exponential, in
+            // adrc::discrete::ZohStep::new), are not counted.
+            let ours = info.location().is_some_and(|l| {
+                l.file().contains("programs/tests/")
+                    || (l.file().contains("nalgebra") && l.file().ends_with("linalg/exp.rs"))
+            });
             if !ours {
                 CORE_PANICS.fetch_add(1, Ordering::SeqCst);
             }
