@@ -60,7 +60,7 @@ def bin_dir() -> Path:
 def binary(name: str) -> str:
     path = bin_dir() / name
     if not path.exists():
-        pytest.fail(f"{path} is missing: scripts/test.sh builds it (cargo build --release -p service -p pendubot-cli)")
+        pytest.fail(f"{path} is missing: scripts/test.sh builds it (cargo build --release -p service-programs -p pendubot-cli)")
     return str(path)
 
 
