@@ -6,8 +6,9 @@ use nalgebra::DMatrix;
 
 use crate::observer::MAX_ESO_ORDER;
 
-/// The largest 1-norm of [[A, B], [0, 0]]·h whose exponential is computed.
-pub const MAX_NORM: f64 = 1e6;
+/// The largest 1-norm of [[A, B], [0, 0]]·h whose exponential is computed (its
+/// tenth power stays finite).
+pub const MAX_NORM: f64 = 1e20;
 
 /// A discretised linear system with at most [`MAX_ESO_ORDER`] states and two inputs,
 /// stored in fixed arrays so that a sample never allocates.
@@ -33,10 +34,10 @@ impl ZohStep {
         let mut block = DMatrix::zeros(n + 2, n + 2);
         block.view_mut((0, 0), (n, n)).copy_from(&(a * h));
         block.view_mut((0, n), (n, 2)).copy_from(&(b * h));
-        // nalgebra's exp squares ⌈log2(‖M‖)⌉-ish times and forms M⁶ for its
-        // estimates: a norm whose powers overflow makes it loop without end (found
-        // by the FMI fuzzer). An observer a million times faster than its sample
-        // period is no observer: refuse it before.
+        // nalgebra's exp estimates norms of powers of M up to M¹⁰ before it
+        // scales: a norm whose powers overflow makes it loop without end (found by
+        // the FMI fuzzer, at ‖M‖ ≈ 1e204). The paper's ESO at 1 ms has ‖M‖ ≈ 1e6,
+        // α1 = 5 ≈ 3e7; 1e20 keeps M¹⁰ finite.
         let norm = block
             .column_iter()
             .map(|c| c.iter().map(|v| v.abs()).sum::<f64>())
