@@ -138,9 +138,8 @@ impl Controller {
                 schedule: schedule.clone(),
             },
         )?;
-        config.model.validate("controller.model")?;
         let ts = config.sample_time;
-        ConfigError::require_positive("controller", &[("sample_time", ts)])?;
+        // The table cannot tell Some(0) (refused) from None (no limit, written 0).
         if let Some(limit) = config.torque_limit {
             if limit.is_nan() || limit <= 0.0 {
                 return Err(ConfigError::new("controller.torque_limit", "must be positive", limit).into());

@@ -3,8 +3,6 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::ConfigError;
-
 /// Physical parameters of the two links (SI units).
 ///
 /// Defaults are the rig of Section V. ERRATA.md: the printed "I_1 = 0.33 m" is `l1`,
@@ -79,36 +77,5 @@ impl PhysicalParams {
             b4: p.m1 * p.lc1 + p.m2 * p.l1,
             b5: p.m2 * p.lc2,
         }
-    }
-
-    /// Checks that every value is finite and physically meaningful; the error names
-    /// the field (prefixed with `path`, e.g. `plant.params`).
-    pub fn validate(&self, path: &str) -> Result<(), ConfigError> {
-        let fields = [
-            ("m1", self.m1),
-            ("l1", self.l1),
-            ("lc1", self.lc1),
-            ("I1", self.i1),
-            ("m2", self.m2),
-            ("l2", self.l2),
-            ("lc2", self.lc2),
-            ("I2", self.i2),
-            ("g", self.g),
-        ];
-        for (name, value) in fields {
-            let key = format!("{path}.{name}");
-            if !value.is_finite() {
-                return Err(ConfigError::new(key, "must be finite", value));
-            }
-            let ok = match name {
-                // Inertias about the centre of mass may be zero (point masses).
-                "I1" | "I2" => value >= 0.0,
-                _ => value > 0.0,
-            };
-            if !ok {
-                return Err(ConfigError::new(key, "must be positive", value));
-            }
-        }
-        Ok(())
     }
 }

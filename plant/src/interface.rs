@@ -18,6 +18,16 @@ pub const ANGLE: Range = Range::closed(-MAX_ABS_ANGLE, MAX_ABS_ANGLE);
 /// The range of an initial rate (rad/s).
 pub const RATE: Range = Range::closed(-1000.0, 1000.0);
 
+/// The range of each factor of `[plant] beta_scale` (the robustness suite's
+/// model mismatch).
+pub const BETA_SCALE: Range = Range::positive(100.0);
+/// The range of `[plant] rotor_inertia`, added to joint 1 (kg·m²).
+pub const ROTOR_INERTIA: Range = Range::closed(0.0, 100.0);
+/// The range of `[plant] torque_noise_std`, Gaussian noise on τ1 (N·m).
+pub const TORQUE_NOISE_STD: Range = Range::closed(0.0, 1000.0);
+/// The range of `[plant] torque_response` r (applied τ = last + r·(commanded − last)).
+pub const TORQUE_RESPONSE: Range = Range::positive(10.0);
+
 /// The plant's inputs: the torques held over a step.
 pub const INPUTS: [Signal; 2] = [
     Signal {

@@ -9,6 +9,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
+use adrc::interface::Value;
 use adrc::{Betas, ConfigError, PhysicalParams};
 
 use crate::integrator::rk4;
@@ -86,36 +87,8 @@ impl PlantConfig {
             },
             _ => e,
         })?;
-        self.params.validate(&format!("{path}.params"))?;
-        let f = &self.friction;
-        for (name, v) in [
-            ("viscous[0]", f.viscous[0]),
-            ("viscous[1]", f.viscous[1]),
-            ("coulomb[0]", f.coulomb[0]),
-            ("coulomb[1]", f.coulomb[1]),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(ConfigError::new(
-                    format!("{path}.friction.{name}"),
-                    "must be finite and not negative",
-                    v,
-                ));
-            }
-        }
-        if !(f.coulomb_velocity.is_finite() && f.coulomb_velocity > 0.0) {
-            return Err(ConfigError::new(
-                format!("{path}.friction.coulomb_velocity"),
-                "must be positive and finite",
-                f.coulomb_velocity,
-            ));
-        }
-        if !(1..=MAX_SUBSTEPS).contains(&self.substeps) {
-            return Err(ConfigError::new(
-                format!("{path}.substeps"),
-                "must be from 1 to 1000 (plant::MAX_SUBSTEPS)",
-                f64::from(self.substeps),
-            ));
-        }
+        // The table holds the physical parameters, friction, sub-steps and the
+        // initial state; what it cannot say is checked here.
         if let Some(limit) = self.torque_limit {
             if limit.is_nan() || limit <= 0.0 {
                 return Err(ConfigError::new(
@@ -125,43 +98,19 @@ impl PlantConfig {
                 ));
             }
         }
+        use crate::interface::{BETA_SCALE, ROTOR_INERTIA, TORQUE_NOISE_STD, TORQUE_RESPONSE};
         for (i, v) in self.beta_scale.iter().enumerate() {
-            if !(v.is_finite() && *v > 0.0) {
-                return Err(ConfigError::new(
-                    format!("{path}.beta_scale[{i}]"),
-                    "must be positive and finite",
-                    *v,
-                ));
-            }
+            BETA_SCALE.check(&format!("{path}.beta_scale[{i}]"), Value::Real(*v))?;
         }
-        for (name, v) in [
-            ("rotor_inertia", self.rotor_inertia),
-            ("torque_noise_std", self.torque_noise_std),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(ConfigError::new(
-                    format!("{path}.{name}"),
-                    "must be finite and not negative",
-                    v,
-                ));
-            }
-        }
-        if !(self.torque_response.is_finite() && self.torque_response > 0.0 && self.torque_response <= 10.0) {
-            return Err(ConfigError::new(
-                format!("{path}.torque_response"),
-                "must be in (0, 10]",
-                self.torque_response,
-            ));
-        }
-        for (i, v) in self.initial_state.iter().enumerate() {
-            if !v.is_finite() {
-                return Err(ConfigError::new(
-                    format!("{path}.initial_state[{i}]"),
-                    "must be finite",
-                    *v,
-                ));
-            }
-        }
+        ROTOR_INERTIA.check(&format!("{path}.rotor_inertia"), Value::Real(self.rotor_inertia))?;
+        TORQUE_NOISE_STD.check(
+            &format!("{path}.torque_noise_std"),
+            Value::Real(self.torque_noise_std),
+        )?;
+        TORQUE_RESPONSE.check(
+            &format!("{path}.torque_response"),
+            Value::Real(self.torque_response),
+        )?;
         Ok(())
     }
 }
