@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::control::{ControlGains, ControlTuning};
 use crate::discrete::ZohStep;
+use crate::finite::all_finite;
 use crate::interface::{MAX_ABS_ANGLE, OUTPUTS};
 use crate::linearization::Linearization;
 use crate::observer::{Eso, EsoTuning, Luenberger, LuenbergerTuning, MAX_ESO_ORDER};
@@ -273,17 +274,20 @@ impl Controller {
     }
 
     /// t_k = k · sample_time of the next sample (s).
+    #[inline]
     pub fn time(&self) -> f64 {
         self.sample_time_of(self.state.sample)
     }
 
     /// t_k = k · sample_time: the one place where a sample index becomes a time, so
     /// that every way of reaching the controller uses the same bits.
+    #[inline]
     pub fn sample_time_of(&self, k: u64) -> f64 {
         sample_instant(k, self.config.sample_time)
     }
 
     /// The scheduled reference at the next sample.
+    #[inline]
     pub fn scheduled_reference(&self) -> ReferencePoint {
         self.schedule.evaluate(self.time())
     }
@@ -328,12 +332,14 @@ impl Controller {
     /// estimates, nothing advanced. [`Self::commit`] then advances the observers
     /// exactly as `step` would have, so a caller that needs τ_k before it decides
     /// to advance (the FMU's fmi2GetReal, then fmi2DoStep) computes it once.
+    #[inline]
     pub fn prepare(&self, m: Measurement) -> Result<PendingSample, StepError> {
         let r = self.scheduled_reference();
         self.prepare_with_reference(m, r.value(), r.second_derivative())
     }
 
     /// As [`Self::prepare`], with f*(t_k) and f̈*(t_k) given by the caller.
+    #[inline]
     pub fn prepare_with_reference(
         &self,
         m: Measurement,
@@ -351,6 +357,7 @@ impl Controller {
     /// The second half of [`Self::step`]: both observers advanced with the
     /// prepared sample's τ_k. Refused, changing nothing, if the controller is no
     /// longer at the sample it was prepared at.
+    #[inline]
     pub fn commit(&mut self, pending: &PendingSample) -> Result<Sample, StepError> {
         if pending.index != self.state.sample {
             return Err(StepError::StaleSample {
@@ -360,53 +367,37 @@ impl Controller {
         }
         let PendingSample { sample, e_f2, .. } = *pending;
         let h = self.config.sample_time;
-        // A state that would not be finite is refused (the one before is put back),
-        // so that no sample, however hostile its inputs, poisons the ones after it.
-        let before = self.state;
-        match &self.zoh {
-            None => {
+        // The new state is computed beside the old one and taken only if it is
+        // finite, so that no sample, however hostile its inputs, poisons the
+        // ones after it.
+        let (luenberger, eso) = match &self.zoh {
+            None => (
                 self.luenberger
-                    .advance(&mut self.state.luenberger, sample.tracking_error, e_f2, h);
-                self.eso.advance(&mut self.state.eso, e_f2, sample.tau1, h);
-            }
+                    .advanced(&self.state.luenberger, sample.tracking_error, e_f2, h),
+                self.eso.advanced(&self.state.eso, e_f2, sample.tau1, h),
+            ),
             Some(zoh) => {
-                zoh.0
-                    .advance(&mut self.state.luenberger, [sample.tracking_error, e_f2]);
-                zoh.1.advance(&mut self.state.eso, [e_f2, sample.tau1]);
+                let (mut luenberger, mut eso) = (self.state.luenberger, self.state.eso);
+                zoh.0.advance(&mut luenberger, [sample.tracking_error, e_f2]);
+                zoh.1.advance(&mut eso, [e_f2, sample.tau1]);
+                (luenberger, eso)
             }
-        }
-        if !self.state_is_finite() {
-            self.state = before;
+        };
+        if !(all_finite(&luenberger) && all_finite(&eso)) {
             return Err(StepError::NonFiniteState);
         }
+        self.state.luenberger = luenberger;
+        self.state.eso = eso;
         self.state.sample += 1;
         Ok(sample)
     }
 
-    /// Whether every estimate of the state in use is finite.
-    #[inline]
-    fn state_is_finite(&self) -> bool {
-        let s = &self.state;
-        s.luenberger
-            .iter()
-            .chain(&s.eso[..self.eso.order()])
-            .all(|v| v.is_finite())
-    }
-
     /// The sample's signals and e_f2.
     fn compute(&self, m: Measurement, f_ref: f64, f_ref_ddot: f64) -> Result<(Sample, f64), StepError> {
-        for (name, value) in [("theta1", m.theta1), ("theta2", m.theta2)] {
-            if !value.is_finite() {
-                return Err(StepError::NonFiniteMeasurement { name, value });
-            }
-            if value.abs() > MAX_ABS_ANGLE {
-                return Err(StepError::ImplausibleMeasurement { name, value });
-            }
-        }
-        for (name, value) in [("flat_reference", f_ref), ("flat_reference_ddot", f_ref_ddot)] {
-            if !value.is_finite() {
-                return Err(StepError::NonFiniteReference { name, value });
-            }
+        // One branch for the common case; the slow path says what is wrong.
+        let plausible = m.theta1.abs() <= MAX_ABS_ANGLE && m.theta2.abs() <= MAX_ABS_ANGLE;
+        if !(plausible && all_finite(&[f_ref, f_ref_ddot])) {
+            return Err(input_error(m, f_ref, f_ref_ddot));
         }
         // Incremental angles about the upright equilibrium (Section II-B).
         let d1 = m.theta1 - FRAC_PI_2;
@@ -436,16 +427,37 @@ impl Controller {
             disturbance_estimate: z1_hat,
         };
         // No non-finite number leaves as a valid output.
-        if let Some((signal, _)) = OUTPUTS
-            .iter()
-            .zip(sample.to_array())
-            .find(|(_, v)| !v.is_finite())
-        {
-            return Err(StepError::NonFiniteOutput { name: signal.name });
+        let signals = sample.to_array();
+        if !all_finite(&signals) {
+            let name = OUTPUTS
+                .iter()
+                .zip(signals)
+                .find_map(|(signal, v)| (!v.is_finite()).then_some(signal.name))
+                .expect("a signal is not finite");
+            return Err(StepError::NonFiniteOutput { name });
         }
         if !e_f2.is_finite() {
             return Err(StepError::NonFiniteState);
         }
         Ok((sample, e_f2))
     }
+}
+
+/// What is wrong with the inputs of a sample that [`Controller::compute`] refused
+/// (the first of: a non-finite or implausible angle, a non-finite reference).
+#[cold]
+fn input_error(m: Measurement, f_ref: f64, f_ref_ddot: f64) -> StepError {
+    for (name, value) in [("theta1", m.theta1), ("theta2", m.theta2)] {
+        if !value.is_finite() {
+            return StepError::NonFiniteMeasurement { name, value };
+        }
+        if value.abs() > MAX_ABS_ANGLE {
+            return StepError::ImplausibleMeasurement { name, value };
+        }
+    }
+    let (name, value) = [("flat_reference", f_ref), ("flat_reference_ddot", f_ref_ddot)]
+        .into_iter()
+        .find(|(_, v)| !v.is_finite())
+        .expect("an input is wrong");
+    StepError::NonFiniteReference { name, value }
 }

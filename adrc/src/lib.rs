@@ -31,6 +31,7 @@ pub mod control;
 pub mod controller;
 pub mod cra;
 pub mod discrete;
+pub mod finite;
 pub mod interface;
 pub mod linearization;
 pub mod observer;

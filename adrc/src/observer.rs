@@ -98,10 +98,18 @@ impl Luenberger {
     /// with the measured e_f0 and e_f2 of this sample.
     #[inline]
     pub fn advance(&self, state: &mut [f64; 2], e_f0: f64, e_f2: f64, h: f64) {
+        *state = self.advanced(state, e_f0, e_f2, h);
+    }
+
+    /// [`Self::advance`] into a new state, `state` unchanged.
+    #[inline]
+    pub fn advanced(&self, state: &[f64; 2], e_f0: f64, e_f2: f64, h: f64) -> [f64; 2] {
         let [e0_hat, e1_hat] = *state;
         let innovation = e_f0 - e0_hat;
-        state[0] = e0_hat + h * (e1_hat + self.gamma1 * innovation);
-        state[1] = e1_hat + h * (e_f2 + self.gamma0 * innovation);
+        [
+            e0_hat + h * (e1_hat + self.gamma1 * innovation),
+            e1_hat + h * (e_f2 + self.gamma0 * innovation),
+        ]
     }
 }
 
@@ -112,6 +120,9 @@ pub struct Eso {
     order: usize,
     /// λ_0..λ_{n−1} of (37), lowest power first; unused tail entries are zero.
     lambda: [f64; MAX_ESO_ORDER],
+    /// λ_{n−1−i} at row i (the gain of ẽ in the equation of state i), zero past
+    /// the order: the order in which [`Self::advance`] uses them.
+    row_gain: [f64; MAX_ESO_ORDER],
     /// 1/Γ: the input gain of the chain (23).
     input_gain: f64,
 }
@@ -132,9 +143,14 @@ impl Eso {
             .map_err(|e| e.within(path))?;
         let mut lambda = [0.0; MAX_ESO_ORDER];
         lambda[..tuning.order()].copy_from_slice(&poly.monic_gains());
+        let mut row_gain = [0.0; MAX_ESO_ORDER];
+        for (i, g) in row_gain.iter_mut().enumerate().take(tuning.order()) {
+            *g = lambda[tuning.order() - 1 - i];
+        }
         Ok(Self {
             order: tuning.order(),
             lambda,
+            row_gain,
             input_gain,
         })
     }
@@ -172,14 +188,28 @@ impl Eso {
     /// d/dt ê_f3 = τ/Γ + ẑ_1 + λ_{n−2} ẽ,
     /// d/dt ẑ_i = ẑ_{i+1} + λ_{n−2−i} ẽ (i = 1..m−1),   d/dt ẑ_m = λ_0 ẽ,
     /// with ẽ = e_f2 − ê_f2 and τ the torque applied in this sample.
+    ///
+    /// The entries past the order must be zero (as every state the controller
+    /// accepts has them); they stay zero.
     #[inline]
     pub fn advance(&self, state: &mut [f64; MAX_ESO_ORDER], e_f2: f64, tau: f64, h: f64) {
-        let n = self.order;
-        let innovation = e_f2 - state[0];
-        for i in 0..n {
-            let next = if i + 1 < n { state[i + 1] } else { 0.0 };
-            let input = if i == 1 { self.input_gain * tau } else { 0.0 };
-            state[i] += h * (next + input + self.lambda[n - 1 - i] * innovation);
+        *state = self.advanced(state, e_f2, tau, h);
+    }
+
+    /// [`Self::advance`] into a new state, `x` unchanged: every row as
+    /// x_i + h·((x_{i+1} + u_i) + λ_{n−1−i}·ẽ), with u_1 = τ/Γ, u_i = 0 otherwise
+    /// and x_n = 0, over the whole fixed array (the rows past the order give
+    /// 0 + h·(0 + 0·ẽ) = 0), so that it runs without a branch.
+    #[inline]
+    pub fn advanced(&self, x: &[f64; MAX_ESO_ORDER], e_f2: f64, tau: f64, h: f64) -> [f64; MAX_ESO_ORDER] {
+        let innovation = e_f2 - x[0];
+        let mut input = [0.0; MAX_ESO_ORDER];
+        input[1] = self.input_gain * tau;
+        let mut next = [0.0; MAX_ESO_ORDER];
+        for i in 0..MAX_ESO_ORDER {
+            let above = if i + 1 < MAX_ESO_ORDER { x[i + 1] } else { 0.0 };
+            next[i] = x[i] + h * ((above + input[i]) + self.row_gain[i] * innovation);
         }
+        next
     }
 }

@@ -153,6 +153,7 @@ impl Schedule {
     }
 
     /// f*(t) and its derivatives up to the 4th.
+    #[inline]
     pub fn evaluate(&self, t: f64) -> ReferencePoint {
         let mut rest = self.initial;
         for s in &self.segments {

@@ -109,3 +109,53 @@ fn bad_tuning_names_the_key() {
         "controller.luenberger.omega_o"
     );
 }
+
+/// The branch-free ESO step over the whole fixed array gives, row by row and
+/// to the bit, the equations of (28) as written (one row at a time, only the
+/// first n rows, ẑ_m without a state above it), and leaves the rows past the
+/// order at zero: for every order and for random states and inputs.
+mod eso_step_is_the_equations_of_28 {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn by_the_equations(
+        eso: &Eso,
+        x: &[f64; MAX_ESO_ORDER],
+        e_f2: f64,
+        tau: f64,
+        h: f64,
+        gamma_inv: f64,
+    ) -> [f64; MAX_ESO_ORDER] {
+        let n = eso.order();
+        let lambda = eso.gains();
+        let innovation = e_f2 - x[0];
+        let mut next = *x;
+        for i in 0..n {
+            let above = if i + 1 < n { x[i + 1] } else { 0.0 };
+            let input = if i == 1 { gamma_inv * tau } else { 0.0 };
+            next[i] = x[i] + h * (above + input + lambda[n - 1 - i] * innovation);
+        }
+        next
+    }
+
+    proptest! {
+        #[test]
+        fn for_any_order_state_and_input(
+            extended in 1usize..=MAX_ESO_ORDER - 2,
+            values in proptest::array::uniform16(-1e3f64..1e3),
+            e_f2 in -10.0f64..10.0,
+            tau in -5.0f64..5.0,
+        ) {
+            let tuning = EsoTuning { extended_states: extended, ..EsoTuning::default() };
+            let gamma_inv = -250.0;
+            let eso = Eso::new(&tuning, gamma_inv, "eso").unwrap();
+            let mut x = values;
+            x[eso.order()..].fill(0.0);
+            let fast = eso.advanced(&x, e_f2, tau, 1e-3);
+            let expected = by_the_equations(&eso, &x, e_f2, tau, 1e-3, gamma_inv);
+            for i in 0..MAX_ESO_ORDER {
+                prop_assert_eq!(fast[i].to_bits(), expected[i].to_bits(), "row {}", i);
+            }
+        }
+    }
+}
