@@ -371,6 +371,21 @@ macro_rules! setter {
             unsafe {
                 guarded::<M>(c, Function::$func, |inst| {
                     let (vrs, value) = arrays(vr, value, n)?;
+                    // The lockstep call: inputs only, which may be set in any
+                    // state. The same outcome as the general rule below, in one
+                    // pass over the table.
+                    let is_input = |r: &fmi2ValueReference| {
+                        inst.access
+                            .get(VarType::$ty, *r)
+                            .is_some_and(|a| a.causality == modeldesc::Causality::Input)
+                    };
+                    if vrs.iter().all(is_input) {
+                        for (i, r) in vrs.iter().enumerate() {
+                            inst.values.$field[*r as usize] = $from_c(*value.add(i));
+                        }
+                        inst.outputs_stale = true;
+                        return Ok(OK);
+                    }
                     for r in vrs {
                         let Some(access) = inst.access.get(VarType::$ty, *r) else {
                             return refuse(format!(

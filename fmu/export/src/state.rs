@@ -70,6 +70,7 @@ macro_rules! fmi2_functions {
             }
 
             /// The set of states (a bit mask of [`FmuState`]) the function may be called in.
+            #[inline]
             pub fn mask(self) -> u16 {
                 match self {
                     $(Function::$name => $mask,)*
@@ -116,6 +117,7 @@ fmi2_functions! {
 
 impl Function {
     /// Whether the function may be called in `state`.
+    #[inline]
     pub fn allowed_in(self, state: FmuState) -> bool {
         self.mask() & state as u16 != 0
     }

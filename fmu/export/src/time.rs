@@ -65,17 +65,28 @@ pub fn sample_instant(start: f64, k: u64, period: f64) -> f64 {
 /// The tolerance of a time point of magnitude `t` for a grid of period (or a
 /// step of) `scale`: [`TIME_TOLERANCE`] `· max(|t|, scale)`, at most `scale / 4`,
 /// so that rounding to the nearest grid point is never ambiguous, even at large
-/// |t|.
+/// |t|. `scale` is positive and finite (the callers check it).
 #[inline]
 pub fn tolerance(t: f64, scale: f64) -> f64 {
-    (TIME_TOLERANCE * t.abs().max(scale)).min(0.25 * scale)
+    // Plain comparisons rather than f64::max/min (whose NaN rules cost a dozen
+    // instructions each, per call): every caller has a finite scale, and a NaN
+    // `t` gives a NaN distance in `close`, refused either way.
+    let magnitude = if t.abs() > scale { t.abs() } else { scale };
+    let relative = TIME_TOLERANCE * magnitude;
+    let cap = 0.25 * scale;
+    if relative < cap {
+        relative
+    } else {
+        cap
+    }
 }
 
 /// Whether the time points `a` and `b` are the same within [`tolerance`] (false
 /// if either is NaN).
 #[inline]
 fn close(a: f64, b: f64, scale: f64) -> bool {
-    (a - b).abs() <= tolerance(a.abs().max(b.abs()), scale)
+    let magnitude = if a.abs() > b.abs() { a.abs() } else { b.abs() };
+    (a - b).abs() <= tolerance(magnitude, scale)
 }
 
 /// What one accepted fmi2DoStep does.
@@ -123,10 +134,31 @@ impl Clock {
     /// Checks fmi2DoStep(`t`, `h`) for a model of sample period `period` (`None`:
     /// variable steps) and the stopTime `stop`, if any; what the step does, or
     /// why it is refused (naming the argument at fault).
+    #[inline]
     pub fn check(&self, t: f64, h: f64, period: Option<f64>, stop: Option<f64>) -> Result<Step, ModelError> {
-        self.refusal(t, h, period, stop).map_err(ModelError)
+        match period {
+            Some(ts) if self.is_next_sample(t, h, ts, stop) => Ok(Step::Samples { n: 1, period: ts }),
+            _ => self.refusal(t, h, period, stop).map_err(ModelError),
+        }
     }
 
+    /// Whether fmi2DoStep(`t`, `h`) is the common step: one period `ts` from the
+    /// time reached. The conditions [`Self::refusal`] checks for it, in one
+    /// expression without its messages: what it accepts as one sample, this
+    /// accepts; anything else goes the long way.
+    #[inline]
+    fn is_next_sample(&self, t: f64, h: f64, ts: f64, stop: Option<f64>) -> bool {
+        let end = t + h;
+        ts.is_finite()
+            && ts > 0.0
+            && h.is_finite()
+            && h > 0.0
+            && close(t, self.time, ts)
+            && close(end, sample_instant(self.start, self.samples + 1, ts), ts)
+            && stop.is_none_or(|stop| end <= stop || close(end, stop, ts))
+    }
+
+    #[inline(never)]
     fn refusal(&self, t: f64, h: f64, period: Option<f64>, stop: Option<f64>) -> Result<Step, String> {
         let (step, scale) = match period {
             Some(ts) => (self.check_samples(t, h, ts)?, ts),
@@ -225,6 +257,48 @@ mod tests {
     use super::*;
 
     const TS: f64 = 1e-3;
+
+    /// The fast path of `check` accepts exactly the steps the general rule
+    /// accepts as one sample: over times at and around the tolerance's edge, both
+    /// sides of a stopTime, NaN and infinite arguments.
+    #[test]
+    fn the_common_step_path_decides_as_the_general_rule() {
+        let edge = |t: f64| tolerance(t, TS);
+        for (start, samples) in [(0.0, 0u64), (0.0, 49_999), (-2.5, 7), (1e6, 3)] {
+            let clock = Clock {
+                start,
+                samples,
+                time: sample_instant(start, samples, TS),
+            };
+            let t0 = clock.time;
+            let next = sample_instant(start, samples + 1, TS);
+            let offsets = [0.0, 0.5, 0.999, 1.001, 2.0, -0.999, -1.001];
+            for dt in offsets.map(|o| o * edge(t0)) {
+                for dh in offsets.map(|o| o * edge(next)) {
+                    let (t, h) = (t0 + dt, next + dh - (t0 + dt));
+                    for stop in [None, Some(next), Some(next - 2.0 * edge(next)), Some(next + 1.0)] {
+                        let general = clock.refusal(t, h, Some(TS), stop).ok();
+                        let fast = clock.is_next_sample(t, h, TS, stop);
+                        assert_eq!(
+                            fast,
+                            general == Some(Step::Samples { n: 1, period: TS }),
+                            "t = {t}, h = {h}, stop = {stop:?}"
+                        );
+                    }
+                }
+            }
+            for (t, h) in [
+                (f64::NAN, TS),
+                (t0, f64::NAN),
+                (f64::INFINITY, TS),
+                (t0, f64::INFINITY),
+                (t0, -TS),
+            ] {
+                assert!(!clock.is_next_sample(t, h, TS, None));
+                assert!(clock.check(t, h, Some(TS), None).is_err());
+            }
+        }
+    }
 
     /// A fixed-period clock after `k` samples from `start`.
     fn at(start: f64, k: u64) -> Clock {

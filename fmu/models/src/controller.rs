@@ -257,14 +257,22 @@ struct Running {
 type Inputs = [u64; 4];
 
 fn input_bits(values: &Values) -> Inputs {
-    let r = &values.real;
-    [
-        vr::THETA1,
-        vr::THETA2,
-        vr::FLAT_REFERENCE_IN,
-        vr::FLAT_REFERENCE_DDOT_IN,
-    ]
-    .map(|v| r[v as usize].to_bits())
+    real_inputs(values).map(f64::to_bits)
+}
+
+/// θ1, θ2, f*, f̈* as set: the four Real inputs, whose value references are
+/// 0..4 (checked at compile time), read with one bounds check.
+#[inline]
+fn real_inputs(values: &Values) -> &[f64; 4] {
+    const FIRST: usize = vr::THETA1 as usize;
+    const _: () = assert!(
+        vr::THETA2 == vr::THETA1 + 1
+            && vr::FLAT_REFERENCE_IN == vr::THETA1 + 2
+            && vr::FLAT_REFERENCE_DDOT_IN == vr::THETA1 + 3
+    );
+    values.real[FIRST..FIRST + 4]
+        .try_into()
+        .expect("the table declares the four Real inputs")
 }
 
 impl Running {
@@ -289,15 +297,8 @@ pub struct AdrcModel {
 
 #[inline]
 fn inputs(values: &Values) -> (Measurement, f64, f64) {
-    let r = &values.real;
-    (
-        Measurement {
-            theta1: r[vr::THETA1 as usize],
-            theta2: r[vr::THETA2 as usize],
-        },
-        r[vr::FLAT_REFERENCE_IN as usize],
-        r[vr::FLAT_REFERENCE_DDOT_IN as usize],
-    )
+    let [theta1, theta2, f_ref, f_ref_ddot] = *real_inputs(values);
+    (Measurement { theta1, theta2 }, f_ref, f_ref_ddot)
 }
 
 impl Model for AdrcModel {
