@@ -359,6 +359,22 @@ impl Controller {
     /// longer at the sample it was prepared at.
     #[inline]
     pub fn commit(&mut self, pending: &PendingSample) -> Result<Sample, StepError> {
+        self.commit_with_torque(pending, pending.sample.tau1)
+    }
+
+    /// As [`Self::commit`], but the ESO is advanced with `applied_tau1`, the
+    /// torque that really drove the plant over the sample (a rig's fallback when
+    /// τ_k came too late), instead of the prepared τ_k. With `applied_tau1` = τ_k
+    /// it is `commit`, to the bit. Refused, changing nothing, if it is not finite.
+    #[inline]
+    pub fn commit_with_torque(
+        &mut self,
+        pending: &PendingSample,
+        applied_tau1: f64,
+    ) -> Result<Sample, StepError> {
+        if !applied_tau1.is_finite() {
+            return Err(StepError::NonFiniteAppliedTorque { value: applied_tau1 });
+        }
         if pending.index != self.state.sample {
             return Err(StepError::StaleSample {
                 prepared: pending.index,
@@ -374,12 +390,12 @@ impl Controller {
             None => (
                 self.luenberger
                     .advanced(&self.state.luenberger, sample.tracking_error, e_f2, h),
-                self.eso.advanced(&self.state.eso, e_f2, sample.tau1, h),
+                self.eso.advanced(&self.state.eso, e_f2, applied_tau1, h),
             ),
             Some(zoh) => {
                 let (mut luenberger, mut eso) = (self.state.luenberger, self.state.eso);
                 zoh.0.advance(&mut luenberger, [sample.tracking_error, e_f2]);
-                zoh.1.advance(&mut eso, [e_f2, sample.tau1]);
+                zoh.1.advance(&mut eso, [e_f2, applied_tau1]);
                 (luenberger, eso)
             }
         };

@@ -165,6 +165,13 @@ pub enum StepError {
     /// Advancing the observers would make their state non-finite; nothing changed.
     #[error("advancing the observers would make their state non-finite; the sample is refused")]
     NonFiniteState,
+    /// The torque a caller says it applied over the sample is not finite; nothing
+    /// changed.
+    #[error("the applied torque {value} is not finite; the observers do not advance")]
+    NonFiniteAppliedTorque {
+        /// The torque given.
+        value: f64,
+    },
     /// A sample prepared at another sample index was committed.
     #[error("the sample was prepared at sample {prepared}, the controller is at {current}")]
     StaleSample {
