@@ -1,22 +1,30 @@
-//! The reset payload of protocol v1: empty for the defaults, or UTF-8 JSON
+//! The reset payload of protocols v1 and v2: empty for the defaults, or UTF-8 JSON
 //! `{"version": 1, "controller": {...}, "trajectory": {...}}` where every key is
 //! optional and `controller` / `trajectory` have exactly the shape of the
 //! `\[controller\]` and `\[trajectory\]` tables of the experiment's TOML config
-//! (`adrc::ControllerConfig`, `adrc::Schedule`). Unknown keys are refused.
+//! (`adrc::ControllerConfig`, `adrc::Schedule`). Unknown keys are refused. v2
+//! adds `session` and `takeover` (docs/PROTOCOL.md §8.4), which v1 refuses.
 
 use adrc::{ControllerConfig, Schedule};
 use serde::{Deserialize, Serialize};
 
 use crate::status::Status;
-use crate::wire::{MAX_RESET_LEN, PROTOCOL_VERSION};
+use crate::wire::{Protocol, MAX_RESET_LEN};
 
 /// The parameters of a session, as sent in a reset.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ResetParameters {
-    /// Protocol version the client speaks; absent means 1.
+    /// Protocol version the client speaks; absent means the one of the key it
+    /// is sent to.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub version: Option<u64>,
+    /// v2: the id of the live session this reset may replace (its own).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub session: Option<u64>,
+    /// v2: replace whatever session is live (logged by the server).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub takeover: Option<bool>,
     /// The controller; absent, the paper's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub controller: Option<ControllerConfig>,
@@ -44,8 +52,19 @@ impl ResetParameters {
         }
     }
 
-    /// Reads a payload (empty = defaults); at most [`MAX_RESET_LEN`] bytes.
+    /// Reads a v1 payload (empty = defaults); at most [`MAX_RESET_LEN`] bytes.
     pub fn decode(bytes: &[u8]) -> Result<Self, ResetError> {
+        Self::decode_for(bytes, Protocol::V1)
+    }
+
+    /// Whether this reset asks to replace any live session (v2's `takeover`).
+    pub fn takes_over(&self) -> bool {
+        self.takeover == Some(true)
+    }
+
+    /// Reads a payload sent under `protocol`'s key: its `version` must be absent
+    /// or that protocol's, and v1 refuses v2's keys.
+    pub fn decode_for(bytes: &[u8], protocol: Protocol) -> Result<Self, ResetError> {
         if bytes.len() > MAX_RESET_LEN {
             return Err(ResetError {
                 status: Status::MalformedReset,
@@ -66,15 +85,25 @@ impl ResetParameters {
             status: Status::MalformedReset,
             message: format!("reset payload is not the documented JSON: {e}"),
         })?;
-        match params.version {
-            None | Some(PROTOCOL_VERSION) => Ok(params),
-            Some(v) => Err(ResetError {
+        let version = protocol.version();
+        if let Some(v) = params.version.filter(|v| *v != version) {
+            return Err(ResetError {
                 status: Status::UnsupportedVersion,
                 message: format!(
-                    "protocol version {v} is not supported; this server speaks {PROTOCOL_VERSION}"
+                    "protocol version {v} is not supported under {}: this key speaks version {version}",
+                    protocol.prefix()
                 ),
-            }),
+            });
         }
+        if protocol == Protocol::V1 && (params.session.is_some() || params.takeover.is_some()) {
+            return Err(ResetError {
+                status: Status::MalformedReset,
+                message: "reset payload is not the documented JSON: `session` and `takeover` are keys of \
+                          protocol v2 (pendubot/adrc/v2/...), not of v1"
+                    .into(),
+            });
+        }
+        Ok(params)
     }
 
     /// The controller configuration and schedule in force.
@@ -98,6 +127,8 @@ mod tests {
         assert!(ResetParameters::default().encode().is_empty());
         let p = ResetParameters {
             version: Some(1),
+            session: None,
+            takeover: None,
             controller: Some(ControllerConfig {
                 torque_limit: Some(2.0),
                 ..ControllerConfig::default()
@@ -123,6 +154,35 @@ mod tests {
         let deep = format!("{{\"trajectory\": {}{}}}", "[".repeat(20_000), "]".repeat(20_000));
         assert_eq!(
             ResetParameters::decode(deep.as_bytes()).unwrap_err().status,
+            Status::MalformedReset
+        );
+    }
+
+    #[test]
+    fn v2_keys_are_v2s_and_each_key_speaks_its_version() {
+        let v2 = br#"{"version": 2, "session": 77, "takeover": true}"#;
+        let p = ResetParameters::decode_for(v2, Protocol::V2).unwrap();
+        assert_eq!((p.session, p.takes_over()), (Some(77), true));
+        assert_eq!(
+            ResetParameters::decode_for(v2, Protocol::V1).unwrap_err().status,
+            Status::UnsupportedVersion
+        );
+        let e = ResetParameters::decode_for(br#"{"session": 77}"#, Protocol::V1).unwrap_err();
+        assert_eq!(e.status, Status::MalformedReset);
+        assert!(e.message.contains("protocol v2"), "{}", e.message);
+        assert_eq!(
+            ResetParameters::decode_for(br#"{"version": 1}"#, Protocol::V2)
+                .unwrap_err()
+                .status,
+            Status::UnsupportedVersion
+        );
+        assert!(!ResetParameters::decode_for(b"", Protocol::V2)
+            .unwrap()
+            .takes_over());
+        assert_eq!(
+            ResetParameters::decode_for(br#"{"takeover": "yes"}"#, Protocol::V2)
+                .unwrap_err()
+                .status,
             Status::MalformedReset
         );
     }

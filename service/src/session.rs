@@ -22,11 +22,13 @@ use std::sync::{mpsc, Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 
 use adrc::interface::OUTPUTS;
-use adrc::{sample_instant, Controller, Measurement, Sample, StepError};
+use adrc::{sample_instant, Controller, Measurement, PendingSample, Sample, StepError};
 
 use crate::reset::ResetParameters;
 use crate::status::Status;
-use crate::wire::{ResetReply, StepReply, StepRequest, SEQ_UNKNOWN};
+use crate::wire::{
+    Protocol, ResetReply, ResetReplyV2, StepReply, StepReplyV2, StepRequest, StepRequestV2, SEQ_UNKNOWN,
+};
 
 /// The largest |t − seq × sample_time| a step request may have, in seconds: an
 /// absolute tolerance (unlike `fmu_export::TIME_TOLERANCE`, which is relative). A
@@ -39,7 +41,27 @@ struct Session {
     controller: Controller,
     /// Number of the session since the server started (for the logs).
     number: u64,
+    /// The id a v2 client holds (random, 1 to 2^53 − 1).
+    id: u64,
+    /// The protocol whose reset started it: only its steps are served.
+    protocol: Protocol,
+    /// v2: the sample answered last, not yet committed: step k + 1 commits it
+    /// with the torque the rig applied (docs/PROTOCOL.md §8.7).
+    pending: Option<PendingSample>,
+    /// v2: the last answered request and its reply (safe retry).
+    last_v2: Option<(StepRequestV2, StepReplyV2)>,
     last_activity: Instant,
+}
+
+/// A new session id: 53 random bits (so that a JSON number of any language
+/// holds it exactly), never 0. From the standard library's randomly keyed
+/// SipHash of the session's number; a handle, not a secret (docs/PROTOCOL.md §8.5).
+fn new_session_id(number: u64) -> u64 {
+    use std::hash::{BuildHasher, Hasher};
+    let mut hasher = std::collections::hash_map::RandomState::new().build_hasher();
+    hasher.write_u64(number);
+    let id = hasher.finish() & ((1 << 53) - 1);
+    id.max(1)
 }
 
 /// One controller instance: at most one session at a time. A reset always starts
@@ -109,7 +131,16 @@ impl Instance {
     /// a reset of instance `name` and builds its controller. The error is the
     /// reply. A panic of the controller core is caught and refused.
     pub fn prepare_reset(name: &str, payload: &[u8]) -> Result<PreparedReset, ResetReply> {
-        let params = ResetParameters::decode(payload).map_err(|e| {
+        Self::prepare_reset_for(name, payload, Protocol::V1)
+    }
+
+    /// As [`Instance::prepare_reset`], for a payload sent under `protocol`'s key.
+    pub fn prepare_reset_for(
+        name: &str,
+        payload: &[u8],
+        protocol: Protocol,
+    ) -> Result<PreparedReset, ResetReply> {
+        let params = ResetParameters::decode_for(payload, protocol).map_err(|e| {
             tracing::warn!(instance = %name, status = %e.status, "reset refused: {}", e.message);
             ResetReply::new(e.status, e.message)
         })?;
@@ -122,33 +153,98 @@ impl Instance {
                  error of the controller core, logged by the server)",
             ));
         };
-        built.map(|controller| PreparedReset { controller }).map_err(|e| {
-            tracing::warn!(instance = %name, "reset refused: {e}");
-            ResetReply::new(Status::InvalidParameters, e.to_string())
-        })
+        let (session, takeover) = (params.session, params.takes_over());
+        built
+            .map(|controller| PreparedReset {
+                controller,
+                protocol,
+                session,
+                takeover,
+            })
+            .map_err(|e| {
+                tracing::warn!(instance = %name, "reset refused: {e}");
+                ResetReply::new(Status::InvalidParameters, e.to_string())
+            })
     }
 
-    /// The second half of a reset: the prepared controller's session replaces any
-    /// previous one.
+    /// The second half of a v1 reset: the prepared controller's session replaces
+    /// any previous one.
     pub fn start(&mut self, prepared: PreparedReset, now: Instant) -> ResetReply {
-        let controller = prepared.controller;
+        self.start_session(prepared.controller, Protocol::V1, now).0
+    }
+
+    /// The second half of a v2 reset (docs/PROTOCOL.md §8.7, rule 1): a new
+    /// session unless another client's is live, in which case the reset must
+    /// carry that session's id or `takeover` (logged); otherwise `busy` or
+    /// `wrong_session`, and the live session goes on.
+    pub fn start_v2(&mut self, prepared: PreparedReset, now: Instant) -> ResetReplyV2 {
+        self.expire(now);
+        if let Some(live) = &self.session {
+            let own = prepared.session == Some(live.id);
+            if !own && !prepared.takeover {
+                let (status, why) = match prepared.session {
+                    Some(_) => (Status::WrongSession, "its session id is not the live session's"),
+                    None => (
+                        Status::Busy,
+                        "another client's session is live (give its session id, or takeover: true)",
+                    ),
+                };
+                tracing::warn!(instance = %self.name, session = live.number, %status, "v2 reset refused: {why}");
+                return ResetReplyV2::new(
+                    ResetReply::new(
+                        status,
+                        format!(
+                            "reset refused: {why}; session {} of instance {} goes on",
+                            live.number, self.name
+                        ),
+                    ),
+                    0,
+                );
+            }
+            if prepared.takeover && !own {
+                tracing::warn!(
+                    instance = %self.name,
+                    replaced = live.number,
+                    replaced_protocol = live.protocol.tag(),
+                    "takeover: a v2 reset with takeover replaces the live session"
+                );
+            }
+        }
+        let (reply, id) = self.start_session(prepared.controller, Protocol::V2, now);
+        ResetReplyV2::new(reply, id)
+    }
+
+    /// A new session of `protocol` with `controller`, replacing any; its reply
+    /// and id.
+    fn start_session(
+        &mut self,
+        controller: Controller,
+        protocol: Protocol,
+        now: Instant,
+    ) -> (ResetReply, u64) {
         let sample_time = controller.config().sample_time;
         self.sessions_started += 1;
         let number = self.sessions_started;
+        let id = new_session_id(number);
         let replaced = self.session.is_some();
         self.session = Some(Session {
             controller,
             number,
+            id,
+            protocol,
+            pending: None,
+            last_v2: None,
             last_activity: now,
         });
-        tracing::info!(instance = %self.name, session = number, replaced, "session started");
-        ResetReply::new(
+        tracing::info!(instance = %self.name, session = number, protocol = protocol.tag(), replaced, "session started");
+        let reply = ResetReply::new(
             Status::Ok,
             format!(
                 "session {number} of instance {} started; send seq 0, 1, 2, ... with t = seq x {sample_time} s",
                 self.name
             ),
-        )
+        );
+        (reply, id)
     }
 
     /// Handles a step request as received over the wire (any length).
@@ -170,6 +266,10 @@ impl Instance {
         let Some(session) = self.session.as_mut() else {
             return StepReply::error(seq, Status::NoSession);
         };
+        if session.protocol != Protocol::V1 {
+            tracing::debug!(instance = %self.name, seq, "v1 step refused: the live session is v2's");
+            return StepReply::error(seq, Status::Busy);
+        }
         let expected = session.controller.sample_index();
         if seq != expected {
             tracing::debug!(instance = %self.name, seq, expected, "step refused: out of sequence");
@@ -224,11 +324,155 @@ impl Instance {
     }
 }
 
+impl Instance {
+    /// Handles a v2 step request as received over the wire (any length).
+    pub fn step_v2_bytes(&mut self, bytes: &[u8], now: Instant) -> StepReplyV2 {
+        match StepRequestV2::decode(bytes) {
+            Ok(request) => self.step_v2(&request, now),
+            Err(status) => {
+                tracing::debug!(instance = %self.name, len = bytes.len(), "v2 step refused: bad length");
+                StepReplyV2::error(0, SEQ_UNKNOWN, status)
+            }
+        }
+    }
+
+    /// Handles a decoded v2 step request (docs/PROTOCOL.md §8.7): commits the
+    /// sample answered last with the torque the rig applied, then answers this
+    /// one. A request identical to the last answered one gets its reply again;
+    /// every refusal changes nothing.
+    pub fn step_v2(&mut self, request: &StepRequestV2, now: Instant) -> StepReplyV2 {
+        self.expire(now);
+        let (id, seq) = (request.session, request.seq);
+        let refuse = |status| StepReplyV2::error(id, seq, status);
+        let Some(session) = self.session.as_mut() else {
+            return refuse(Status::NoSession);
+        };
+        if session.protocol != Protocol::V2 {
+            tracing::debug!(instance = %self.name, seq, "v2 step refused: the live session is v1's");
+            return refuse(Status::Busy);
+        }
+        if id != session.id {
+            tracing::warn!(instance = %self.name, session = session.number, seq, "v2 step refused: wrong session id");
+            return refuse(Status::WrongSession);
+        }
+        if let Some((last, reply)) = &session.last_v2 {
+            if last.same_bits(request) {
+                tracing::debug!(instance = %self.name, seq, "v2 step repeated: the same reply again");
+                session.last_activity = now;
+                return *reply;
+            }
+        }
+        let expected = session.controller.sample_index() + u64::from(session.pending.is_some());
+        if seq != expected {
+            tracing::debug!(instance = %self.name, seq, expected, "v2 step refused: out of sequence");
+            return refuse(Status::OutOfSequence);
+        }
+        if !request.t.is_finite() {
+            return refuse(Status::NonFiniteInput);
+        }
+        let t_k = sample_instant(seq, session.controller.config().sample_time);
+        if (request.t - t_k).abs() > STEP_TIME_TOLERANCE_S {
+            tracing::debug!(instance = %self.name, seq, t = request.t, t_k, "v2 step refused: bad time");
+            return refuse(Status::BadTime);
+        }
+        if !request.applied_tau1.is_finite() {
+            tracing::warn!(
+                instance = %self.name,
+                seq,
+                applied_tau1 = request.applied_tau1,
+                "v2 step refused: the applied torque is not finite"
+            );
+            return refuse(Status::BadAppliedTorque);
+        }
+        let m = Measurement {
+            theta1: request.theta1,
+            theta2: request.theta2,
+        };
+        let (controller, pending) = (&mut session.controller, session.pending);
+        let applied = request.applied_tau1;
+        match catch_unwind(AssertUnwindSafe(|| advance_v2(controller, pending, applied, m))) {
+            Ok(Ok(next)) => {
+                let reply = StepReplyV2::ok(request, &next.sample);
+                session.pending = Some(next);
+                session.last_v2 = Some((*request, reply));
+                session.last_activity = now;
+                reply
+            }
+            Ok(Err(Refusal::Step(e))) => {
+                let status = step_error_status(&e);
+                tracing::debug!(instance = %self.name, seq, %status, "v2 step refused: {e}");
+                refuse(status)
+            }
+            Ok(Err(Refusal::NonFiniteOutput(name))) => {
+                tracing::error!(
+                    instance = %self.name,
+                    seq,
+                    "v2 step refused: output {name} is not finite (the core let it through: a bug)"
+                );
+                refuse(Status::ControllerFault)
+            }
+            Err(_) => {
+                let s = self.session.take().expect("the session stepped");
+                tracing::error!(
+                    instance = %self.name,
+                    session = s.number,
+                    seq,
+                    "the controller core panicked (a bug): the session is ended"
+                );
+                refuse(Status::ControllerFault)
+            }
+        }
+    }
+}
+
+/// One v2 sample: the one answered last (if any) committed with the applied
+/// torque, then this one computed and checked finite; on any refusal the
+/// controller is put back as it was.
+fn advance_v2(
+    controller: &mut Controller,
+    pending: Option<PendingSample>,
+    applied_tau1: f64,
+    m: Measurement,
+) -> Result<PendingSample, Refusal> {
+    let before = *controller.state();
+    if let Some(p) = pending {
+        controller
+            .commit_with_torque(&p, applied_tau1)
+            .map_err(Refusal::Step)?;
+    }
+    let refused = |controller: &mut Controller, why| {
+        // The state it had a moment ago: always one it accepts.
+        let restored = controller.set_state(before);
+        debug_assert!(restored.is_ok());
+        Err(why)
+    };
+    match controller.prepare(m) {
+        Ok(next) => match non_finite_output(&next.sample) {
+            Some(name) => refused(controller, Refusal::NonFiniteOutput(name)),
+            None => Ok(next),
+        },
+        Err(e) => refused(controller, Refusal::Step(e)),
+    }
+}
+
 /// A reset whose payload is decoded and whose controller is built
 /// ([`Instance::prepare_reset`]): what [`Instance::start`] makes a session of.
 #[derive(Debug)]
 pub struct PreparedReset {
     controller: Controller,
+    /// The protocol whose key the reset came on.
+    protocol: Protocol,
+    /// v2: the session id the reset carries.
+    session: Option<u64>,
+    /// v2: `takeover: true`.
+    takeover: bool,
+}
+
+impl PreparedReset {
+    /// The protocol whose key the reset came on.
+    pub fn protocol(&self) -> Protocol {
+        self.protocol
+    }
 }
 
 /// The longest a server waits for the controller of a reset to be built; a
@@ -250,7 +494,7 @@ pub struct ResetBuilder {
     /// The build that overran its time, if it has not ended yet.
     overrun: Option<mpsc::Receiver<Result<PreparedReset, ResetReply>>>,
     /// What builds: [`Instance::prepare_reset`] (a slower one in the tests).
-    build: fn(&str, &[u8]) -> Result<PreparedReset, ResetReply>,
+    build: fn(&str, &[u8], Protocol) -> Result<PreparedReset, ResetReply>,
 }
 
 impl ResetBuilder {
@@ -265,13 +509,18 @@ impl ResetBuilder {
             name: name.to_owned(),
             timeout,
             overrun: None,
-            build: Instance::prepare_reset,
+            build: Instance::prepare_reset_for,
         }
     }
 
     /// [`Instance::prepare_reset`] of `payload` on a thread of its own, within the
     /// time limit; the error is the reply.
     pub fn prepare(&mut self, payload: &[u8]) -> Result<PreparedReset, ResetReply> {
+        self.prepare_for(payload, Protocol::V1)
+    }
+
+    /// As [`Self::prepare`], for a payload sent under `protocol`'s key.
+    pub fn prepare_for(&mut self, payload: &[u8], protocol: Protocol) -> Result<PreparedReset, ResetReply> {
         if let Some(previous) = &self.overrun {
             match previous.try_recv() {
                 Err(mpsc::TryRecvError::Empty) => {
@@ -295,7 +544,7 @@ impl ResetBuilder {
         let spawned = std::thread::Builder::new()
             .name(format!("reset-{}", self.name))
             .spawn(move || {
-                let _ = tx.send(build(&name, &bytes));
+                let _ = tx.send(build(&name, &bytes, protocol));
             });
         if let Err(e) = spawned {
             tracing::error!(instance = %self.name, "reset refused: cannot start a thread: {e}");
@@ -338,6 +587,7 @@ pub fn step_error_status(e: &StepError) -> Status {
         StepError::NonFiniteMeasurement { .. }
         | StepError::ImplausibleMeasurement { .. }
         | StepError::NonFiniteReference { .. } => Status::NonFiniteInput,
+        StepError::NonFiniteAppliedTorque { .. } => Status::BadAppliedTorque,
         StepError::NonFiniteTorque
         | StepError::NonFiniteOutput { .. }
         | StepError::NonFiniteState
@@ -609,9 +859,9 @@ mod tests {
     #[test]
     fn a_build_over_its_time_is_refused_and_holds_off_the_next_until_it_ends() {
         let mut builder = ResetBuilder::with_timeout("t", Duration::from_millis(50));
-        builder.build = |name, payload| {
+        builder.build = |name, payload, protocol| {
             std::thread::sleep(Duration::from_millis(400));
-            Instance::prepare_reset(name, payload)
+            Instance::prepare_reset_for(name, payload, protocol)
         };
         let r = builder.prepare(b"").unwrap_err();
         assert_eq!(Status::from_code(r.status), Some(Status::InvalidParameters));
@@ -623,7 +873,7 @@ mod tests {
         assert!(started.elapsed() < Duration::from_millis(40));
         // Then they are taken again.
         std::thread::sleep(Duration::from_millis(500));
-        builder.build = Instance::prepare_reset;
+        builder.build = Instance::prepare_reset_for;
         builder.timeout = Duration::from_secs(5);
         let mut inst = Instance::new("t", Duration::from_secs(5));
         let prepared = builder.prepare(b"").expect("a build after the late one ended");
@@ -750,5 +1000,188 @@ mod tests {
         assert_eq!(Status::from_code(r.status), Some(Status::InvalidParameters));
         assert!(r.message.contains("alpha1"), "{}", r.message);
         assert_eq!(inst.step(&request(1, 1.6, 0.0), now).status, 0);
+    }
+
+    fn started_v2(inst: &mut Instance, payload: &[u8], now: Instant) -> ResetReplyV2 {
+        match Instance::prepare_reset_for("t", payload, Protocol::V2) {
+            Ok(prepared) => inst.start_v2(prepared, now),
+            Err(reply) => ResetReplyV2::new(reply, 0),
+        }
+    }
+
+    fn request_v2(session: u64, seq: u64, theta: (f64, f64), applied: f64) -> StepRequestV2 {
+        StepRequestV2 {
+            session,
+            seq,
+            t: sample_instant(seq, 1e-3),
+            theta1: theta.0,
+            theta2: theta.1,
+            applied_tau1: applied,
+        }
+    }
+
+    fn angles(k: u64) -> (f64, f64) {
+        (
+            FRAC_PI_2 + 1e-3 * (k as f64 * 0.01).sin(),
+            1e-3 * (k as f64 * 0.02).cos(),
+        )
+    }
+
+    /// v2 with every τ_k applied gives the bits of the controller in process; with
+    /// another applied torque, the bits of `commit_with_torque` with it.
+    #[test]
+    fn v2_advances_with_the_applied_torque() {
+        let config = ControllerConfig::default();
+        let schedule = Schedule::paper(&config.model.betas());
+        let mut same = Controller::new(&config, schedule.clone()).unwrap();
+        let mut held = Controller::new(&config, schedule).unwrap();
+        let now = Instant::now();
+        let mut inst = Instance::new("t", Duration::from_secs(5));
+        let id = started_v2(&mut inst, b"", now).session;
+        assert_ne!(id, 0);
+        let mut other = Instance::new("u", Duration::from_secs(5));
+        let other_id = started_v2(&mut other, b"", now).session;
+        let (mut applied_same, mut applied_held) = (0.0, 0.0);
+        let mut pending_held: Option<PendingSample> = None;
+        for k in 0..6000u64 {
+            let m = angles(k);
+            let want = same
+                .step(Measurement {
+                    theta1: m.0,
+                    theta2: m.1,
+                })
+                .unwrap();
+            let got = inst.step_v2(&request_v2(id, k, m, applied_same), now);
+            assert_eq!((got.status, got.seq, got.session), (0, k, id));
+            assert_eq!(
+                got.sample().to_array().map(f64::to_bits),
+                want.to_array().map(f64::to_bits)
+            );
+            applied_same = got.tau1;
+            // A rig that holds every other torque: the reference commits with what it held.
+            if let Some(p) = pending_held {
+                held.commit_with_torque(&p, applied_held).unwrap();
+            }
+            let p = held
+                .prepare(Measurement {
+                    theta1: m.0,
+                    theta2: m.1,
+                })
+                .unwrap();
+            pending_held = Some(p);
+            let got = other.step_v2(&request_v2(other_id, k, m, applied_held), now);
+            assert_eq!(got.tau1.to_bits(), p.sample.tau1.to_bits(), "sample {k}");
+            if k % 2 == 0 {
+                applied_held = got.tau1;
+            }
+        }
+        assert_ne!(applied_held, applied_same);
+    }
+
+    #[test]
+    fn a_live_v2_session_belongs_to_its_client() {
+        let now = Instant::now();
+        let mut inst = Instance::new("t", Duration::from_secs(5));
+        let first = started_v2(&mut inst, b"", now);
+        assert_eq!(first.status, 0);
+        let m = angles(0);
+        assert_eq!(inst.step_v2(&request_v2(first.session, 0, m, 0.0), now).status, 0);
+        // Another client: busy; another id: wrong_session; neither touches the session.
+        let busy = started_v2(&mut inst, b"", now);
+        assert_eq!(
+            (Status::from_code(busy.status), busy.session),
+            (Some(Status::Busy), 0)
+        );
+        let wrong = started_v2(
+            &mut inst,
+            format!(r#"{{"session": {}}}"#, first.session ^ 1).as_bytes(),
+            now,
+        );
+        assert_eq!(Status::from_code(wrong.status), Some(Status::WrongSession));
+        let r = inst.step_v2(&request_v2(first.session ^ 1, 1, angles(1), 0.0), now);
+        assert_eq!(Status::from_code(r.status), Some(Status::WrongSession));
+        // A v1 step cannot drive it either.
+        assert_eq!(
+            Status::from_code(inst.step(&request(1, 1.5, 0.0), now).status),
+            Some(Status::Busy)
+        );
+        let ok = inst.step_v2(&request_v2(first.session, 1, angles(1), 0.0), now);
+        assert_eq!((ok.status, ok.seq), (0, 1));
+        // Its own id restarts it; a takeover replaces it.
+        let own = started_v2(
+            &mut inst,
+            format!(r#"{{"session": {}}}"#, first.session).as_bytes(),
+            now,
+        );
+        assert_eq!(own.status, 0);
+        assert_ne!(own.session, first.session);
+        let taken = started_v2(&mut inst, br#"{"takeover": true}"#, now);
+        assert_eq!(taken.status, 0);
+        let stale = inst.step_v2(&request_v2(own.session, 0, m, 0.0), now);
+        assert_eq!(Status::from_code(stale.status), Some(Status::WrongSession));
+        // Once the live session has expired, anyone may start one.
+        let later = now + Duration::from_secs(6);
+        assert_eq!(started_v2(&mut inst, b"", later).status, 0);
+    }
+
+    #[test]
+    fn v2_retry_repeats_the_reply_and_refusals_change_nothing() {
+        let now = Instant::now();
+        let (mut inst, mut twin) = (
+            Instance::new("t", Duration::from_secs(5)),
+            Instance::new("u", Duration::from_secs(5)),
+        );
+        let id = started_v2(&mut inst, b"", now).session;
+        let twin_id = started_v2(&mut twin, b"", now).session;
+        let mut applied = 0.0;
+        for k in 0..50u64 {
+            let r = request_v2(id, k, angles(k), applied);
+            let reply = inst.step_v2(&r, now);
+            assert_eq!(reply.status, 0);
+            // The same request again: the same reply, nothing advanced.
+            assert_eq!(inst.step_v2(&r, now).encode(), reply.encode());
+            // The same seq with other bits, a gap, a NaN torque, a wrong time.
+            let mut other = r;
+            other.theta2 += 1e-9;
+            assert_eq!(
+                Status::from_code(inst.step_v2(&other, now).status),
+                Some(Status::OutOfSequence)
+            );
+            let gap = request_v2(id, k + 2, angles(k + 2), reply.tau1);
+            assert_eq!(
+                Status::from_code(inst.step_v2(&gap, now).status),
+                Some(Status::OutOfSequence)
+            );
+            let mut nan = request_v2(id, k + 1, angles(k + 1), f64::NAN);
+            assert_eq!(
+                Status::from_code(inst.step_v2(&nan, now).status),
+                Some(Status::BadAppliedTorque)
+            );
+            nan.applied_tau1 = f64::INFINITY;
+            assert_eq!(
+                Status::from_code(inst.step_v2(&nan, now).status),
+                Some(Status::BadAppliedTorque)
+            );
+            let mut late = request_v2(id, k + 1, angles(k + 1), reply.tau1);
+            late.t += 1e-6;
+            assert_eq!(
+                Status::from_code(inst.step_v2(&late, now).status),
+                Some(Status::BadTime)
+            );
+            let mut wild = request_v2(id, k + 1, angles(k + 1), reply.tau1);
+            wild.theta1 = 1e9;
+            assert_eq!(
+                Status::from_code(inst.step_v2(&wild, now).status),
+                Some(Status::NonFiniteInput)
+            );
+            // The twin saw none of the refused requests: the same bits.
+            let t = twin.step_v2(&request_v2(twin_id, k, angles(k), applied), now);
+            assert_eq!(t.tau1.to_bits(), reply.tau1.to_bits(), "sample {k}");
+            applied = reply.tau1;
+        }
+        assert_eq!(
+            inst.step_v2_bytes(&[0u8; 47], now),
+            StepReplyV2::error(0, SEQ_UNKNOWN, Status::BadLength)
+        );
     }
 }

@@ -1,4 +1,4 @@
-//! The status codes of protocol v1: one `u64` in every step reply and at the start of
+//! The status codes of protocols v1 and v2 (v2 adds 10 to 12): one `u64` in every step reply and at the start of
 //! every reset reply, declared once in the table below. docs/PROTOCOL.md lists the
 //! same table and tests/python/adrc_zenoh_client.py the same codes and names
 //! (`service/tests/declared_once.rs` checks both against [`Status::ALL`]).
@@ -47,7 +47,8 @@ macro_rules! status_table {
 status_table! {
     0 => Ok, "ok": "success.";
     1 => BadLength, "bad_length": "the step request is not exactly 32 bytes.";
-    2 => UnsupportedVersion, "unsupported_version": "the reset payload asks for a protocol version other than 1.";
+    2 => UnsupportedVersion, "unsupported_version": "the reset payload asks for a protocol version other than the \
+        one of the key it was sent to (1 under `pendubot/adrc/v1`, 2 under `pendubot/adrc/v2`).";
     3 => NoSession, "no_session": "no session: no reset yet, or the session was freed after its client went \
         silent for longer than the server's session timeout.";
     4 => OutOfSequence, "out_of_sequence": "`seq` is not the next expected sample index (a gap or a repeat).";
@@ -59,6 +60,10 @@ status_table! {
         estimates diverged); nothing changed.";
     8 => MalformedReset, "malformed_reset": "the reset payload is not valid UTF-8 JSON of the documented shape.";
     9 => InvalidParameters, "invalid_parameters": "the reset parameters are out of range (the message names the key).";
+    10 => Busy, "busy": "v2: a reset while another client's session is live, without its id or `takeover`; a step of \
+        the other protocol than the one that started the live session.";
+    11 => WrongSession, "wrong_session": "v2: the request's session id is not the live session's.";
+    12 => BadAppliedTorque, "bad_applied_torque": "v2: the step's `applied_tau1` is NaN or ±∞.";
 }
 
 impl Status {

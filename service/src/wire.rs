@@ -1,4 +1,4 @@
-//! The wire types of protocol v1 (docs/PROTOCOL.md), declared once here.
+//! The wire types of protocols v1 and v2 (docs/PROTOCOL.md), declared once here.
 //!
 //! Both are `#[repr(C)]` structs of 8-byte fields, so their in-memory layout on a
 //! little-endian machine is the wire layout. Over zenoh they are encoded with serde
@@ -203,10 +203,259 @@ impl ResetReply {
     }
 }
 
+/// A protocol version the server can serve (`pendubot-adrc-service --protocols`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Protocol {
+    /// Version 1: `pendubot/adrc/v1/...` (§1–§7 of docs/PROTOCOL.md).
+    V1,
+    /// Version 2: `pendubot/adrc/v2/...`, sessions with an id, the applied
+    /// torque, safe retry (§8).
+    V2,
+}
+
+impl Protocol {
+    /// Every protocol, oldest first.
+    pub const ALL: [Protocol; 2] = [Protocol::V1, Protocol::V2];
+
+    /// The version number (the `vN` of the names, a reset's `version`).
+    pub fn version(self) -> u64 {
+        match self {
+            Protocol::V1 => 1,
+            Protocol::V2 => 2,
+        }
+    }
+
+    /// `v1` or `v2`, as `--protocols` takes it.
+    pub fn tag(self) -> &'static str {
+        match self {
+            Protocol::V1 => "v1",
+            Protocol::V2 => "v2",
+        }
+    }
+
+    /// The prefix of every name: `pendubot/adrc/v1` or `pendubot/adrc/v2`.
+    pub fn prefix(self) -> &'static str {
+        match self {
+            Protocol::V1 => names::PREFIX,
+            Protocol::V2 => names::PREFIX_V2,
+        }
+    }
+
+    /// `<prefix>/<instance>/step`.
+    pub fn step(self, instance: &str) -> String {
+        format!("{}/{instance}/step", self.prefix())
+    }
+
+    /// `<prefix>/<instance>/reset`.
+    pub fn reset(self, instance: &str) -> String {
+        format!("{}/{instance}/reset", self.prefix())
+    }
+
+    /// `<prefix>/<instance>/alive` (zenoh liveliness token).
+    pub fn alive(self, instance: &str) -> String {
+        format!("{}/{instance}/alive", self.prefix())
+    }
+
+    /// Reads a `--protocols` list such as `v1,v2` (each once, at least one).
+    pub fn parse_list(text: &str) -> Result<Vec<Protocol>, String> {
+        let mut list = Vec::new();
+        for part in text.split(',').map(str::trim) {
+            let p = Self::ALL
+                .into_iter()
+                .find(|p| p.tag() == part)
+                .ok_or_else(|| format!("unknown protocol {part:?}: give v1, v2 or v1,v2"))?;
+            if list.contains(&p) {
+                return Err(format!("protocol {part} is given twice"));
+            }
+            list.push(p);
+        }
+        list.sort();
+        Ok(list)
+    }
+}
+
+/// Size of a v2 step request on the wire (bytes).
+pub const STEP_REQUEST_V2_LEN: usize = 48;
+/// Size of a v2 step reply on the wire (bytes).
+pub const STEP_REPLY_V2_LEN: usize = 64;
+/// Size of the head of a v2 reset reply (status, session), before the message.
+pub const RESET_REPLY_V2_HEAD_LEN: usize = 16;
+
+/// A v2 step request: the measurement of sample `seq` of session `session`, and
+/// the torque the rig applied over sample `seq − 1` (48 bytes).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, ZeroCopySend)]
+#[type_name("pendubot_adrc_v2::StepRequest")]
+#[repr(C)]
+pub struct StepRequestV2 {
+    /// The session id of the reset reply (bytes 0..8, u64).
+    #[serde(with = "postcard::fixint::le")]
+    pub session: u64,
+    /// Sample index k (bytes 8..16, u64).
+    #[serde(with = "postcard::fixint::le")]
+    pub seq: u64,
+    /// t_k = k × sample_time (s) (bytes 16..24, f64).
+    pub t: f64,
+    /// Measured θ1 (rad) (bytes 24..32, f64).
+    pub theta1: f64,
+    /// Measured θ2 (rad) (bytes 32..40, f64).
+    pub theta2: f64,
+    /// The torque τ1 (N·m) the rig applied over sample k − 1; ignored at k = 0
+    /// (bytes 40..48, f64).
+    pub applied_tau1: f64,
+}
+
+/// A v2 step reply (64 bytes).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, ZeroCopySend)]
+#[type_name("pendubot_adrc_v2::StepReply")]
+#[repr(C)]
+pub struct StepReplyV2 {
+    /// The request's session id, 0 if it could not be decoded (bytes 0..8, u64).
+    #[serde(with = "postcard::fixint::le")]
+    pub session: u64,
+    /// The request's `seq`, or [`SEQ_UNKNOWN`] (bytes 8..16, u64).
+    #[serde(with = "postcard::fixint::le")]
+    pub seq: u64,
+    /// A [`Status`] code; 0 is success (bytes 16..24, u64).
+    #[serde(with = "postcard::fixint::le")]
+    pub status: u64,
+    /// Torque τ1 (N·m); 0 unless status is 0 (bytes 24..32, f64).
+    pub tau1: f64,
+    /// Flat output f_δ (rad) (bytes 32..40, f64).
+    pub flat_output: f64,
+    /// Reference f*(t_k) (rad) (bytes 40..48, f64).
+    pub flat_reference: f64,
+    /// Tracking error e_f0 (rad) (bytes 48..56, f64).
+    pub tracking_error: f64,
+    /// ẑ1 (rad/s⁴) (bytes 56..64, f64).
+    pub disturbance_estimate: f64,
+}
+
+const _: () = assert!(std::mem::size_of::<StepRequestV2>() == STEP_REQUEST_V2_LEN);
+const _: () = assert!(std::mem::size_of::<StepReplyV2>() == STEP_REPLY_V2_LEN);
+
+impl StepRequestV2 {
+    /// The 48 wire bytes.
+    pub fn encode(&self) -> [u8; STEP_REQUEST_V2_LEN] {
+        let mut out = [0u8; STEP_REQUEST_V2_LEN];
+        postcard::to_slice(self, &mut out).expect("a v2 step request is 48 bytes");
+        out
+    }
+
+    /// Reads a request; `Err(BadLength)` unless `bytes` is exactly 48 bytes.
+    pub fn decode(bytes: &[u8]) -> Result<Self, Status> {
+        if bytes.len() != STEP_REQUEST_V2_LEN {
+            return Err(Status::BadLength);
+        }
+        postcard::from_bytes(bytes).map_err(|_| Status::BadLength)
+    }
+
+    /// Whether `other` is this request to the bit (a safe retry).
+    pub fn same_bits(&self, other: &Self) -> bool {
+        self.encode() == other.encode()
+    }
+}
+
+impl StepReplyV2 {
+    /// The success reply to `request` carrying `sample`'s signals.
+    pub fn ok(request: &StepRequestV2, sample: &Sample) -> Self {
+        let [tau1, flat_output, flat_reference, tracking_error, disturbance_estimate] = sample.to_array();
+        Self {
+            session: request.session,
+            seq: request.seq,
+            status: Status::Ok.code(),
+            tau1,
+            flat_output,
+            flat_reference,
+            tracking_error,
+            disturbance_estimate,
+        }
+    }
+
+    /// An error reply: τ = 0 and every signal 0.
+    pub fn error(session: u64, seq: u64, status: Status) -> Self {
+        Self {
+            session,
+            seq,
+            status: status.code(),
+            ..Self::default()
+        }
+    }
+
+    /// The signals of the reply, as the controller's [`Sample`].
+    pub fn sample(&self) -> Sample {
+        Sample::from_array([
+            self.tau1,
+            self.flat_output,
+            self.flat_reference,
+            self.tracking_error,
+            self.disturbance_estimate,
+        ])
+    }
+
+    /// The 64 wire bytes.
+    pub fn encode(&self) -> [u8; STEP_REPLY_V2_LEN] {
+        let mut out = [0u8; STEP_REPLY_V2_LEN];
+        postcard::to_slice(self, &mut out).expect("a v2 step reply is 64 bytes");
+        out
+    }
+
+    /// Reads a reply; `None` unless `bytes` is exactly 64 bytes.
+    pub fn decode(bytes: &[u8]) -> Option<Self> {
+        if bytes.len() != STEP_REPLY_V2_LEN {
+            return None;
+        }
+        postcard::from_bytes(bytes).ok()
+    }
+}
+
+/// A v2 reset reply: `status: u64`, `session: u64` (little-endian), then a UTF-8
+/// message (docs/PROTOCOL.md §8.5).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ResetReplyV2 {
+    /// A [`Status`] code.
+    pub status: u64,
+    /// The new session's id; 0 on error.
+    pub session: u64,
+    /// What happened, for people.
+    pub message: String,
+}
+
+impl ResetReplyV2 {
+    /// The reply of a v1 reply's status and message with `session`.
+    pub fn new(reply: ResetReply, session: u64) -> Self {
+        Self {
+            status: reply.status,
+            session,
+            message: reply.message,
+        }
+    }
+
+    /// The wire bytes.
+    pub fn encode(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(RESET_REPLY_V2_HEAD_LEN + self.message.len());
+        out.extend_from_slice(&self.status.to_le_bytes());
+        out.extend_from_slice(&self.session.to_le_bytes());
+        out.extend_from_slice(self.message.as_bytes());
+        out
+    }
+
+    /// Reads a reply; `None` if it is shorter than 16 bytes or the message is not UTF-8.
+    pub fn decode(bytes: &[u8]) -> Option<Self> {
+        let (head, text) = bytes.split_at_checked(RESET_REPLY_V2_HEAD_LEN)?;
+        Some(Self {
+            status: u64::from_le_bytes(head[..8].try_into().ok()?),
+            session: u64::from_le_bytes(head[8..].try_into().ok()?),
+            message: String::from_utf8(text.to_vec()).ok()?,
+        })
+    }
+}
+
 /// Names of the endpoints of one instance, the same under both transports.
 pub mod names {
     /// The common prefix of every key expression and service name of protocol v1.
     pub const PREFIX: &str = "pendubot/adrc/v1";
+    /// The common prefix of every key expression and service name of protocol v2.
+    pub const PREFIX_V2: &str = "pendubot/adrc/v2";
 
     /// `pendubot/adrc/v1/<instance>/step`.
     pub fn step(instance: &str) -> String {
@@ -285,6 +534,40 @@ pub mod names {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn v2_layouts_are_the_documented_bytes() {
+        let r = StepRequestV2 {
+            session: 0x1122_3344_5566_7788,
+            seq: 5,
+            t: 0.005,
+            theta1: 1.5,
+            theta2: -0.25,
+            applied_tau1: 0.125,
+        };
+        let b = r.encode();
+        assert_eq!(b[..8], 0x1122_3344_5566_7788u64.to_le_bytes());
+        assert_eq!(b[8..16], 5u64.to_le_bytes());
+        assert_eq!(b[40..48], 0.125f64.to_le_bytes());
+        assert_eq!(StepRequestV2::decode(&b), Ok(r));
+        assert_eq!(StepRequestV2::decode(&b[..47]), Err(Status::BadLength));
+        let reply = StepReplyV2::error(9, 5, Status::Busy);
+        let e = reply.encode();
+        assert_eq!(e[16..24], 10u64.to_le_bytes());
+        assert_eq!(StepReplyV2::decode(&e), Some(reply));
+        let reset = ResetReplyV2 {
+            status: 0,
+            session: 42,
+            message: "hi".into(),
+        };
+        assert_eq!(ResetReplyV2::decode(&reset.encode()), Some(reset));
+        assert_eq!(Protocol::V2.step("rig1"), "pendubot/adrc/v2/rig1/step");
+        assert_eq!(
+            Protocol::parse_list("v2, v1"),
+            Ok(vec![Protocol::V1, Protocol::V2])
+        );
+        assert!(Protocol::parse_list("v3").is_err() && Protocol::parse_list("v1,v1").is_err());
+    }
 
     fn hand_built(fields: &[[u8; 8]]) -> Vec<u8> {
         fields.iter().flatten().copied().collect()
