@@ -25,7 +25,7 @@ from fmpy.fmi2 import FMU2Slave
 TS = 0.001  # the controller's sample period [s]
 PUSHES = [(22.0, 0.2, 0.05), (30.0, 0.2, -0.05)]  # (start s, length s, torque N.m) on joint 2
 COLUMNS = ["t", "theta1", "theta2", "omega1", "omega2", "tau1",
-           "flat_output", "flat_reference", "tracking_error", "disturbance_estimate"]
+           "flat_output", "flat_reference", "tracking_error", "disturbance_estimate", "applied"]
 
 
 def start(path, name):
@@ -82,7 +82,8 @@ def main():
     with open(out / "trace.csv", "w") as f:
         f.write(",".join(COLUMNS) + "\n")
         for row in rows:
-            f.write(",".join(repr(v) for v in row) + "\n")  # repr: reads back to the same bits
+            # repr: reads back to the same bits; `applied` is 1: lockstep applies every torque.
+            f.write(",".join(repr(v) for v in row) + ",1\n")
     e = [r[8] for r in rows]
     metrics = {
         "max_abs_tracking_error": max(abs(v) for v in e),

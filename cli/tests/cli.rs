@@ -53,7 +53,7 @@ fn run_writes_trace_metrics_and_plots_and_prints_json() {
     let mut lines = trace.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "t,theta1,theta2,omega1,omega2,tau1,flat_output,flat_reference,tracking_error,disturbance_estimate"
+        "t,theta1,theta2,omega1,omega2,tau1,flat_output,flat_reference,tracking_error,disturbance_estimate,applied"
     );
     assert_eq!(lines.count(), 1000);
     for png in ["flat_output.png", "angles.png", "torque.png"] {

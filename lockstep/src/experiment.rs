@@ -13,7 +13,7 @@ use plant::disturbance::{self, paper_pulses, GaussianPulse, Pulse};
 use plant::sensor::{SensorConfig, Sensors};
 use plant::{Plant, PlantConfig};
 
-use crate::trace::{Metrics, Trace, TraceRow};
+use crate::trace::{Metrics, RealtimeStats, Trace, TraceRow};
 
 /// The paper's disturbance onset (s); `max_abs_tracking_error_before_disturbance`
 /// uses it when the experiment has no pulses.
@@ -144,6 +144,12 @@ pub trait ControllerLink {
     /// the summary (round-trip statistics, the FMU loaded, ...); none by default.
     fn report(&self) -> Vec<(String, String)> {
         Vec::new()
+    }
+
+    /// What a paced link (`--realtime`) measured of its deadlines and round
+    /// trips, for metrics.json; none by default.
+    fn realtime_stats(&self) -> Option<RealtimeStats> {
+        None
     }
 }
 

@@ -7,11 +7,14 @@ use adrc::{Measurement, Sample};
 use serde::{Deserialize, Serialize};
 
 /// The number of columns of `trace.csv`.
-pub const TRACE_COLUMN_COUNT: usize = 3 + MEASUREMENT_COUNT + OUTPUT_COUNT;
+pub const TRACE_COLUMN_COUNT: usize = 4 + MEASUREMENT_COUNT + OUTPUT_COUNT;
 
 /// The columns of `trace.csv`, in order (a contract with users' scripts): `t`,
 /// the measured angles (`adrc::interface::MEASUREMENTS`), the true rates
-/// `omega1`, `omega2`, then the controller's outputs (`adrc::interface::OUTPUTS`).
+/// `omega1`, `omega2`, the controller's outputs (`adrc::interface::OUTPUTS`),
+/// then `applied`: 1 where the controller's τ1 was applied, 0 where a rig applied
+/// its fallback because the reply was late (`pendubot run --rig`); then `tau1`
+/// is the fallback and the other outputs are NaN (no reply).
 pub const TRACE_COLUMNS: [&str; TRACE_COLUMN_COUNT] = {
     let mut columns = [""; TRACE_COLUMN_COUNT];
     columns[0] = "t";
@@ -27,6 +30,7 @@ pub const TRACE_COLUMNS: [&str; TRACE_COLUMN_COUNT] = {
         columns[3 + MEASUREMENT_COUNT + j] = OUTPUTS[j].name;
         j += 1;
     }
+    columns[TRACE_COLUMN_COUNT - 1] = "applied";
     columns
 };
 
@@ -41,8 +45,12 @@ pub struct TraceRow {
     pub omega1: f64,
     /// True θ̇2 (rad/s).
     pub omega2: f64,
-    /// What the controller answered: τ1, f_δ, f*, e_f0, ẑ_1.
+    /// What the controller answered: τ1, f_δ, f*, e_f0, ẑ_1 (with `applied`
+    /// false: the fallback τ1 and NaN).
     pub sample: Sample,
+    /// Whether the controller's τ1 was applied (always, but in a rig's late
+    /// samples).
+    pub applied: bool,
 }
 
 impl TraceRow {
@@ -55,6 +63,7 @@ impl TraceRow {
             omega1: state[2],
             omega2: state[3],
             sample,
+            applied: true,
         }
     }
 
@@ -65,7 +74,8 @@ impl TraceRow {
         v[1..1 + MEASUREMENT_COUNT].copy_from_slice(&self.measured.to_array());
         v[1 + MEASUREMENT_COUNT] = self.omega1;
         v[2 + MEASUREMENT_COUNT] = self.omega2;
-        v[3 + MEASUREMENT_COUNT..].copy_from_slice(&self.sample.to_array());
+        v[3 + MEASUREMENT_COUNT..TRACE_COLUMN_COUNT - 1].copy_from_slice(&self.sample.to_array());
+        v[TRACE_COLUMN_COUNT - 1] = if self.applied { 1.0 } else { 0.0 };
         v
     }
 
@@ -73,13 +83,14 @@ impl TraceRow {
         let mut measured = [0.0; MEASUREMENT_COUNT];
         measured.copy_from_slice(&v[1..1 + MEASUREMENT_COUNT]);
         let mut sample = [0.0; OUTPUT_COUNT];
-        sample.copy_from_slice(&v[3 + MEASUREMENT_COUNT..]);
+        sample.copy_from_slice(&v[3 + MEASUREMENT_COUNT..TRACE_COLUMN_COUNT - 1]);
         Self {
             t: v[0],
             measured: Measurement::from_array(measured),
             omega1: v[1 + MEASUREMENT_COUNT],
             omega2: v[2 + MEASUREMENT_COUNT],
             sample: Sample::from_array(sample),
+            applied: v[TRACE_COLUMN_COUNT - 1] != 0.0,
         }
     }
 }
@@ -98,13 +109,14 @@ impl Trace {
         writeln!(out, "{}", TRACE_COLUMNS.join(","))?;
         let mut buffer = ryu::Buffer::new();
         for row in &self.rows {
-            for (i, v) in row.values().iter().enumerate() {
+            let values = row.values();
+            for (i, v) in values[..TRACE_COLUMN_COUNT - 1].iter().enumerate() {
                 if i > 0 {
                     out.write_all(b",")?;
                 }
                 out.write_all(buffer.format(*v).as_bytes())?;
             }
-            out.write_all(b"\n")?;
+            out.write_all(if row.applied { b",1\n" } else { b",0\n" })?;
         }
         Ok(())
     }
@@ -163,6 +175,30 @@ pub struct Metrics {
     pub steps: u64,
     /// Wall-clock time of the loop (s).
     pub wall_time_s: f64,
+    /// With `--realtime` and `--rig`: deadlines and round trips.
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub realtime: Option<RealtimeStats>,
+}
+
+/// What a paced run (`--realtime`) or a rig (`--rig`) measured of its deadlines
+/// and round trips (metrics.json keys, a contract with users' scripts).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct RealtimeStats {
+    /// Samples whose reply came after its deadline (`--realtime`: after its
+    /// period; `--rig`: after `--deadline`, and was not applied).
+    pub deadline_misses: u64,
+    /// The longest run of consecutive misses.
+    pub max_consecutive_misses: u64,
+    /// Samples in which the rig applied its fallback (0 with `--realtime`, which
+    /// waits).
+    pub fallback_steps: u64,
+    /// Round trip, median (µs); a rig's missed sample counts as its deadline (a
+    /// lower bound).
+    pub rtt_p50_us: f64,
+    /// Round trip, 99th percentile (µs).
+    pub rtt_p99_us: f64,
+    /// Round trip, largest (µs).
+    pub rtt_max_us: f64,
 }
 
 impl Metrics {
@@ -177,9 +213,20 @@ impl Metrics {
             theta2_range: [f64::INFINITY, f64::NEG_INFINITY],
             steps: trace.rows.len() as u64,
             wall_time_s,
+            realtime: None,
         };
         let mut sum_sq = 0.0;
+        let mut answered = 0usize;
         for r in &trace.rows {
+            m.max_abs_torque = m.max_abs_torque.max(r.sample.tau1.abs());
+            let Measurement { theta1, theta2 } = r.measured;
+            m.theta1_range = [m.theta1_range[0].min(theta1), m.theta1_range[1].max(theta1)];
+            m.theta2_range = [m.theta2_range[0].min(theta2), m.theta2_range[1].max(theta2)];
+            // A rig's late sample has no controller output: no tracking error.
+            if !r.applied {
+                continue;
+            }
+            answered += 1;
             let e = r.sample.tracking_error.abs();
             m.max_abs_tracking_error = m.max_abs_tracking_error.max(e);
             if r.t < onset {
@@ -187,13 +234,9 @@ impl Metrics {
                     m.max_abs_tracking_error_before_disturbance.max(e);
             }
             sum_sq += r.sample.tracking_error * r.sample.tracking_error;
-            m.max_abs_torque = m.max_abs_torque.max(r.sample.tau1.abs());
-            let Measurement { theta1, theta2 } = r.measured;
-            m.theta1_range = [m.theta1_range[0].min(theta1), m.theta1_range[1].max(theta1)];
-            m.theta2_range = [m.theta2_range[0].min(theta2), m.theta2_range[1].max(theta2)];
         }
-        if !trace.rows.is_empty() {
-            m.rms_tracking_error = (sum_sq / trace.rows.len() as f64).sqrt();
+        if answered > 0 {
+            m.rms_tracking_error = (sum_sq / answered as f64).sqrt();
         }
         m
     }
@@ -218,6 +261,7 @@ mod tests {
                 "flat_reference",
                 "tracking_error",
                 "disturbance_estimate",
+                "applied",
             ]
         );
     }
@@ -230,9 +274,25 @@ mod tests {
             &[0.0, 0.0, 0.25, f64::MIN_POSITIVE],
             Sample::from_array([1.0, 0.1, 0.2, -0.3, 1e300]),
         );
-        let trace = Trace { rows: vec![row; 3] };
+        let late = TraceRow {
+            applied: false,
+            sample: Sample::from_array([0.5, f64::NAN, f64::NAN, f64::NAN, f64::NAN]),
+            ..row
+        };
+        let trace = Trace {
+            rows: vec![row, late, row],
+        };
         let mut csv = Vec::new();
         trace.write_csv(&mut csv).unwrap();
-        assert_eq!(Trace::read_csv(csv.as_slice()).unwrap(), trace);
+        let text = String::from_utf8(csv.clone()).unwrap();
+        assert!(text.lines().nth(1).unwrap().ends_with(",1") && text.lines().nth(2).unwrap().ends_with(",0"));
+        let read = Trace::read_csv(csv.as_slice()).unwrap();
+        let bits = |t: &Trace| {
+            t.rows
+                .iter()
+                .map(|r| r.values().map(f64::to_bits))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&read), bits(&trace));
     }
 }

@@ -7,7 +7,7 @@ import struct
 
 COLUMNS = [
     "t", "theta1", "theta2", "omega1", "omega2", "tau1",
-    "flat_output", "flat_reference", "tracking_error", "disturbance_estimate",
+    "flat_output", "flat_reference", "tracking_error", "disturbance_estimate", "applied",
 ]
 METRIC_KEYS = {
     "max_abs_tracking_error", "max_abs_tracking_error_before_disturbance",

@@ -11,7 +11,7 @@ pub const TS: f64 = 0.001;
 /// and `plant::disturbance::paper_pulses`.
 pub const PUSHES: [(f64, f64, f64); 2] = [(22.0, 0.2, 0.05), (30.0, 0.2, -0.05)];
 /// The columns of trace.csv.
-pub const COLUMNS: [&str; 10] = [
+pub const COLUMNS: [&str; 11] = [
     "t",
     "theta1",
     "theta2",
@@ -22,6 +22,7 @@ pub const COLUMNS: [&str; 10] = [
     "flat_reference",
     "tracking_error",
     "disturbance_estimate",
+    "applied",
 ];
 
 /// The disturbance torque on joint 2 at `t`: the pushes active at `t`, summed from
@@ -75,12 +76,12 @@ pub fn py_repr(x: f64) -> String {
 }
 
 /// Writes trace.csv: the header [`COLUMNS`], then one line per row, each float as
-/// [`py_repr`] writes it (the format of cosim_fmpy.py).
+/// [`py_repr`] writes it, then `applied` = 1 (the format of cosim_fmpy.py).
 pub fn write_trace(out: &mut impl Write, rows: &[[f64; 10]]) -> io::Result<()> {
     writeln!(out, "{}", COLUMNS.join(","))?;
     for row in rows {
         let fields: Vec<String> = row.iter().map(|v| py_repr(*v)).collect();
-        writeln!(out, "{}", fields.join(","))?;
+        writeln!(out, "{},1", fields.join(","))?;
     }
     out.flush()
 }
@@ -132,7 +133,7 @@ mod tests {
         assert_eq!(
             String::from_utf8(out).unwrap(),
             "t,theta1,theta2,omega1,omega2,tau1,flat_output,flat_reference,tracking_error,\
-             disturbance_estimate\n0.001,1.5,-0.0,0.0,1e-05,2.0,3.0,4.0,5.0,6.0\n"
+             disturbance_estimate,applied\n0.001,1.5,-0.0,0.0,1e-05,2.0,3.0,4.0,5.0,6.0,1\n"
         );
     }
 }
