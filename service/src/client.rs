@@ -8,7 +8,7 @@ use crate::reset::ResetParameters;
 use crate::stats::RoundTrips;
 use crate::status::Status;
 use crate::wire::names::InvalidInstanceName;
-use crate::wire::{ResetReply, StepReply, StepRequest};
+use crate::wire::{ResetReply, ResetReplyV2, StepReply, StepReplyV2, StepRequest, StepRequestV2};
 
 pub use crate::iceoryx2_client::Iceoryx2Transport;
 pub use crate::zenoh_client::ZenohTransport;
@@ -53,7 +53,7 @@ pub enum ClientError {
     Transport(String),
 }
 
-/// One request-reply transport of protocol v1.
+/// One request-reply transport of protocols v1 and v2.
 pub trait Transport {
     /// Sends a reset payload, returns the reply.
     fn reset(&mut self, payload: &[u8]) -> Result<ResetReply, ClientError>;
@@ -62,6 +62,29 @@ pub trait Transport {
     /// Sends raw bytes as a step request (to test servers with bad input); returns
     /// the raw reply. Transports with typed payloads may refuse.
     fn step_raw(&mut self, bytes: &[u8]) -> Result<Vec<u8>, ClientError>;
+
+    /// v2: sends a reset payload under `pendubot/adrc/v2/...`, returns the reply.
+    fn reset_v2(&mut self, payload: &[u8]) -> Result<ResetReplyV2, ClientError>;
+    /// v2: sends a step request and returns at once; its reply is taken by
+    /// [`Transport::receive_step_v2`]. A reply to an earlier request that has not
+    /// come yet is dropped.
+    fn send_step_v2(&mut self, request: &StepRequestV2) -> Result<(), ClientError>;
+    /// v2: the reply to the request sent last if it comes by `deadline`; `None`
+    /// if it does not (or no request is pending, or its query ended without one).
+    fn receive_step_v2(&mut self, deadline: Instant) -> Result<Option<StepReplyV2>, ClientError>;
+    /// How long a request may wait for its reply.
+    fn step_timeout(&self) -> Duration;
+
+    /// v2: one step, waiting for its reply up to the timeout.
+    fn step_v2(&mut self, request: &StepRequestV2) -> Result<StepReplyV2, ClientError> {
+        self.send_step_v2(request)?;
+        let timeout = self.step_timeout();
+        self.receive_step_v2(Instant::now() + timeout)?
+            .ok_or_else(|| ClientError::Timeout {
+                what: format!("v2 step {}", request.seq),
+                timeout,
+            })
+    }
 }
 
 /// A lockstep client: reset, then steps 0, 1, 2, ...
@@ -69,6 +92,10 @@ pub struct ServiceClient {
     transport: Box<dyn Transport + Send>,
     sample_time: f64,
     round_trips: RoundTrips,
+    /// The v2 session id (0 before a v2 reset).
+    session: u64,
+    /// When the v2 step in flight was sent.
+    sent_at: Option<Instant>,
 }
 
 impl ServiceClient {
@@ -78,6 +105,8 @@ impl ServiceClient {
             transport,
             sample_time: adrc::ControllerConfig::default().sample_time,
             round_trips: RoundTrips::with_capacity(60_000),
+            session: 0,
+            sent_at: None,
         }
     }
 
@@ -97,6 +126,123 @@ impl ServiceClient {
             .map_or(self.sample_time, |c| c.sample_time);
         self.round_trips = RoundTrips::with_capacity(60_000);
         Ok(reply.message)
+    }
+
+    /// Starts a v2 session with `params` (which may carry `session` or
+    /// `takeover`); returns the server's message. The session id is kept for the
+    /// steps.
+    pub fn reset_v2(&mut self, params: &ResetParameters) -> Result<String, ClientError> {
+        let reply = self.transport.reset_v2(&params.encode())?;
+        if reply.status != Status::Ok.code() {
+            return Err(ClientError::Refused {
+                what: "v2 reset".into(),
+                code: reply.status,
+                message: reply.message,
+            });
+        }
+        self.session = reply.session;
+        self.sample_time = params
+            .controller
+            .as_ref()
+            .map_or(self.sample_time, |c| c.sample_time);
+        self.round_trips = RoundTrips::with_capacity(60_000);
+        Ok(reply.message)
+    }
+
+    /// Ends the v2 session (`release: true`), so that the instance is free for
+    /// the next client at once rather than after the server's session timeout.
+    pub fn release_v2(&mut self) -> Result<String, ClientError> {
+        let params = ResetParameters {
+            session: Some(self.session),
+            release: Some(true),
+            ..ResetParameters::default()
+        };
+        let reply = self.transport.reset_v2(&params.encode())?;
+        if reply.status != Status::Ok.code() {
+            return Err(ClientError::Refused {
+                what: "v2 release".into(),
+                code: reply.status,
+                message: reply.message,
+            });
+        }
+        self.session = 0;
+        Ok(reply.message)
+    }
+
+    /// The v2 session id (0 before a v2 reset).
+    pub fn session(&self) -> u64 {
+        self.session
+    }
+
+    fn request_v2(&self, seq: u64, t: f64, theta1: f64, theta2: f64, applied_tau1: f64) -> StepRequestV2 {
+        StepRequestV2 {
+            session: self.session,
+            seq,
+            t,
+            theta1,
+            theta2,
+            applied_tau1,
+        }
+    }
+
+    /// One v2 step, waiting for its reply; an error status or a reply to another
+    /// seq or session is an error.
+    pub fn step_v2(
+        &mut self,
+        seq: u64,
+        t: f64,
+        theta1: f64,
+        theta2: f64,
+        applied_tau1: f64,
+    ) -> Result<StepReplyV2, ClientError> {
+        let request = self.request_v2(seq, t, theta1, theta2, applied_tau1);
+        let started = Instant::now();
+        let reply = self.transport.step_v2(&request)?;
+        self.round_trips.record(started.elapsed());
+        self.checked_v2(seq, reply)
+    }
+
+    /// Sends a v2 step without waiting ([`Self::receive_v2`] takes its reply).
+    pub fn send_v2(
+        &mut self,
+        seq: u64,
+        t: f64,
+        theta1: f64,
+        theta2: f64,
+        applied_tau1: f64,
+    ) -> Result<(), ClientError> {
+        let request = self.request_v2(seq, t, theta1, theta2, applied_tau1);
+        self.sent_at = Some(Instant::now());
+        self.transport.send_step_v2(&request)
+    }
+
+    /// The reply to the v2 step `seq` sent last, if it comes by `deadline`; an
+    /// error status or a reply to another seq or session is an error.
+    pub fn receive_v2(&mut self, seq: u64, deadline: Instant) -> Result<Option<StepReplyV2>, ClientError> {
+        let Some(reply) = self.transport.receive_step_v2(deadline)? else {
+            return Ok(None);
+        };
+        if let Some(sent) = self.sent_at.take() {
+            self.round_trips.record(sent.elapsed());
+        }
+        self.checked_v2(seq, reply).map(Some)
+    }
+
+    fn checked_v2(&self, seq: u64, reply: StepReplyV2) -> Result<StepReplyV2, ClientError> {
+        if reply.status != Status::Ok.code() {
+            return Err(ClientError::Refused {
+                what: format!("v2 step {seq}"),
+                code: reply.status,
+                message: String::new(),
+            });
+        }
+        if reply.seq != seq || reply.session != self.session {
+            return Err(ClientError::BadReply {
+                what: format!("v2 step {seq}"),
+                detail: format!("the reply is for seq {} of session {}", reply.seq, reply.session),
+            });
+        }
+        Ok(reply)
     }
 
     /// The session's sample time (s).

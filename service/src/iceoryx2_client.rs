@@ -6,11 +6,47 @@ use std::time::{Duration, Instant};
 use iceoryx2::prelude::*;
 
 use crate::client::{ClientError, Transport};
+use iceoryx2::pending_response::PendingResponse;
+
 use crate::iox::{
     reply_event, service_name, wait_events, Iceoryx2Options, IoxListener, IoxNotifier, ResetClientPort,
-    StepClientPort, MAX_RESET_LEN,
+    StepClientPort, StepClientPortV2, MAX_RESET_LEN,
 };
-use crate::wire::{names, ResetReply, StepReply, StepRequest};
+use crate::wire::{
+    names, Protocol, ResetReply, ResetReplyV2, StepReply, StepReplyV2, StepRequest, StepRequestV2,
+};
+
+/// The v2 ports of an instance (present when the server serves v2).
+struct V2Ports {
+    step: StepClientPortV2,
+    reset: ResetClientPort,
+    step_notifier: IoxNotifier,
+    reset_notifier: IoxNotifier,
+    step_replies: IoxListener,
+    reset_replies: IoxListener,
+    reset_key: String,
+    /// The request sent last, until its reply is taken or the next is sent.
+    pending: Option<V2Pending>,
+    /// Requests sent before it whose replies came too late to be taken: kept
+    /// until their reply is there, because iceoryx2 withdraws a request whose
+    /// pending response is dropped before the server has taken it, and a v2
+    /// session must see every step (a lost one is a gap: out of sequence).
+    late: std::collections::VecDeque<V2Pending>,
+}
+
+type V2Pending = PendingResponse<ipc::Service, StepRequestV2, (), StepReplyV2, ()>;
+
+/// The most late requests kept waiting for their replies (the oldest is given
+/// up beyond; a rig stops long before with its default of 20 misses in a row).
+const MAX_LATE: usize = crate::iox::V2_MAX_ACTIVE_REQUESTS - 2;
+
+impl V2Ports {
+    /// Drops the late requests the server is done with (its active request is
+    /// gone: answered, or the server is gone).
+    fn forget_answered(&mut self) {
+        self.late.retain(|p| p.is_connected());
+    }
+}
 
 /// An iceoryx2 connection to one instance.
 pub struct Iceoryx2Transport {
@@ -24,6 +60,8 @@ pub struct Iceoryx2Transport {
     reset_key: String,
     timeout: Duration,
     busy_poll: bool,
+    /// v2's ports, if the server serves v2 (`--protocols`).
+    v2: Option<V2Ports>,
     // Dropped last: the ports above belong to it.
     _node: Node<ipc::Service>,
 }
@@ -35,6 +73,63 @@ unsafe impl Send for Iceoryx2Transport {}
 
 fn terr(context: &str) -> impl Fn(&dyn std::fmt::Debug) -> ClientError + '_ {
     move |e| ClientError::Transport(format!("iceoryx2 {context}: {e:?}"))
+}
+
+/// Opens the v2 services of `instance`; an error if the server does not serve them.
+fn open_v2(node: &Node<ipc::Service>, instance: &str) -> Result<V2Ports, ClientError> {
+    let fail = |what: &'static str| {
+        move |e: &dyn std::fmt::Debug| ClientError::Transport(format!("iceoryx2 v2 {what}: {e:?}"))
+    };
+    let sname = |n: &str| service_name(n).map_err(|e| ClientError::Transport(e.to_string()));
+    let (step_key, reset_key) = (Protocol::V2.step(instance), Protocol::V2.reset(instance));
+    let step = node
+        .service_builder(&sname(&step_key)?)
+        .request_response::<StepRequestV2, StepReplyV2>()
+        .max_active_requests_per_client(crate::iox::V2_MAX_ACTIVE_REQUESTS)
+        .open()
+        .map_err(|e| fail("step service")(&e))?
+        .client_builder()
+        .create()
+        .map_err(|e| fail("step client")(&e))?;
+    let reset = node
+        .service_builder(&sname(&reset_key)?)
+        .request_response::<[u8], [u8]>()
+        .open()
+        .map_err(|e| fail("reset service")(&e))?
+        .client_builder()
+        .initial_max_slice_len(4096)
+        .allocation_strategy(AllocationStrategy::PowerOfTwo)
+        .create()
+        .map_err(|e| fail("reset client")(&e))?;
+    let event = |name: &str| {
+        node.service_builder(&sname(name)?)
+            .event()
+            .open()
+            .map_err(|e| fail("event service")(&e))
+    };
+    Ok(V2Ports {
+        step_notifier: event(&step_key)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| fail("notifier")(&e))?,
+        reset_notifier: event(&reset_key)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| fail("notifier")(&e))?,
+        step_replies: event(&reply_event(&step_key))?
+            .listener_builder()
+            .create()
+            .map_err(|e| fail("listener")(&e))?,
+        reset_replies: event(&reply_event(&reset_key))?
+            .listener_builder()
+            .create()
+            .map_err(|e| fail("listener")(&e))?,
+        step,
+        reset,
+        reset_key,
+        pending: None,
+        late: std::collections::VecDeque::new(),
+    })
 }
 
 impl Iceoryx2Transport {
@@ -82,7 +177,9 @@ impl Iceoryx2Transport {
                 .open()
                 .map_err(|e| absent(name, &e))
         };
+        let v2 = open_v2(&node, instance).ok();
         Ok(Self {
+            v2,
             step_notifier: event(&step_key)?
                 .notifier_builder()
                 .create()
@@ -114,25 +211,46 @@ impl Iceoryx2Transport {
         &self,
         listener: &IoxListener,
         what: &str,
-        mut ready: impl FnMut() -> Result<Option<T>, ClientError>,
+        ready: impl FnMut() -> Result<Option<T>, ClientError>,
     ) -> Result<T, ClientError> {
-        let deadline = Instant::now() + self.timeout;
-        loop {
-            if let Some(v) = ready()? {
-                return Ok(v);
+        wait_until(listener, Instant::now() + self.timeout, self.busy_poll, ready)?.ok_or_else(|| {
+            ClientError::Timeout {
+                what: what.to_owned(),
+                timeout: self.timeout,
             }
-            let now = Instant::now();
-            if now >= deadline {
-                return Err(ClientError::Timeout {
-                    what: what.to_owned(),
-                    timeout: self.timeout,
-                });
-            }
-            if self.busy_poll {
-                crate::pacing::spin_once();
-            } else {
-                wait_events(listener, deadline - now).map_err(|e| ClientError::Transport(e.to_string()))?;
-            }
+        })
+    }
+
+    fn v2(&mut self) -> Result<&mut V2Ports, ClientError> {
+        self.v2.as_mut().ok_or_else(|| {
+            ClientError::NoServer(format!(
+                "the server of {} does not serve protocol v2 (pendubot-adrc-service --protocols v1)",
+                self.step_key
+            ))
+        })
+    }
+}
+
+/// Waits on `listener` (or spins) until `ready` gives a value or `deadline`
+/// passes (`None`).
+fn wait_until<T>(
+    listener: &IoxListener,
+    deadline: Instant,
+    busy_poll: bool,
+    mut ready: impl FnMut() -> Result<Option<T>, ClientError>,
+) -> Result<Option<T>, ClientError> {
+    loop {
+        if let Some(v) = ready()? {
+            return Ok(Some(v));
+        }
+        let now = Instant::now();
+        if now >= deadline {
+            return Ok(None);
+        }
+        if busy_poll {
+            crate::pacing::spin_once();
+        } else {
+            wait_events(listener, deadline - now).map_err(|e| ClientError::Transport(e.to_string()))?;
         }
     }
 }
@@ -182,5 +300,78 @@ impl Transport for Iceoryx2Transport {
         Err(ClientError::Transport(
             "iceoryx2 carries typed StepRequest structs; raw bytes cannot be sent".into(),
         ))
+    }
+
+    fn reset_v2(&mut self, payload: &[u8]) -> Result<ResetReplyV2, ClientError> {
+        if payload.len() > MAX_RESET_LEN {
+            return Err(ClientError::Transport(format!(
+                "reset payload of {} bytes exceeds {MAX_RESET_LEN}",
+                payload.len()
+            )));
+        }
+        let (timeout, busy_poll) = (self.timeout, self.busy_poll);
+        let v2 = self.v2()?;
+        let request = v2
+            .reset
+            .loan_slice_uninit(payload.len())
+            .map_err(|e| terr("reset loan")(&e))?;
+        let pending = request
+            .write_from_slice(payload)
+            .send()
+            .map_err(|e| terr("reset send")(&e))?;
+        v2.reset_notifier.notify().map_err(|e| terr("notify")(&e))?;
+        let key = v2.reset_key.clone();
+        let bytes = wait_until(&v2.reset_replies, Instant::now() + timeout, busy_poll, || {
+            Ok(pending
+                .receive()
+                .map_err(|e| terr("reset receive")(&e))?
+                .map(|r| r.payload().to_vec()))
+        })?
+        .ok_or_else(|| ClientError::Timeout {
+            what: key.clone(),
+            timeout,
+        })?;
+        ResetReplyV2::decode(&bytes).ok_or_else(|| ClientError::BadReply {
+            what: key,
+            detail: format!("{} bytes, not a v2 reset reply", bytes.len()),
+        })
+    }
+
+    fn send_step_v2(&mut self, request: &StepRequestV2) -> Result<(), ClientError> {
+        let v2 = self.v2()?;
+        // A reply to the previous request still to come will not be taken; the
+        // request is kept until it has come (see `late`).
+        if let Some(previous) = v2.pending.take() {
+            v2.late.push_back(previous);
+            if v2.late.len() > MAX_LATE {
+                v2.late.pop_front();
+            }
+        }
+        v2.forget_answered();
+        v2.pending = Some(v2.step.send_copy(*request).map_err(|e| terr("step send")(&e))?);
+        v2.step_notifier.notify().map_err(|e| terr("notify")(&e))?;
+        Ok(())
+    }
+
+    fn receive_step_v2(&mut self, deadline: Instant) -> Result<Option<StepReplyV2>, ClientError> {
+        let busy_poll = self.busy_poll;
+        let v2 = self.v2()?;
+        let Some(pending) = &v2.pending else {
+            return Ok(None);
+        };
+        let reply = wait_until(&v2.step_replies, deadline, busy_poll, || {
+            Ok(pending
+                .receive()
+                .map_err(|e| terr("step receive")(&e))?
+                .map(|r| *r.payload()))
+        })?;
+        if reply.is_some() {
+            v2.pending = None;
+        }
+        Ok(reply)
+    }
+
+    fn step_timeout(&self) -> Duration {
+        self.timeout
     }
 }

@@ -10,12 +10,14 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
 
+use iceoryx2::port::server::Server;
+
 use crate::iox::{
     ierr, reply_event, service_name, wait_events, Iceoryx2Options, IoxError, IoxListener, IoxNotifier,
-    ResetServer, StepServer,
+    ResetServer,
 };
 use crate::session::{self, Instance, ResetBuilder};
-use crate::wire::{names, StepReply, StepRequest};
+use crate::wire::{names, Protocol, ResetReplyV2, StepReply, StepReplyV2, StepRequest, StepRequestV2};
 
 /// How often a blocked server wakes to check for shutdown and silent sessions.
 const TICK: Duration = Duration::from_millis(50);
@@ -59,32 +61,42 @@ impl<S> Side<S> {
     }
 }
 
-fn step_side(node: &Node<ipc::Service>, instance: &str) -> Result<Side<StepServer>, IoxError> {
-    let name = names::step(instance);
+/// A typed step server of one protocol: its request and reply structs.
+type TypedStepServer<Req, Rep> = Server<ipc::Service, Req, (), Rep, ()>;
+
+fn step_side<Req, Rep>(
+    node: &Node<ipc::Service>,
+    name: &str,
+    active_requests: usize,
+) -> Result<Side<TypedStepServer<Req, Rep>>, IoxError>
+where
+    Req: std::fmt::Debug + ZeroCopySend + Copy + 'static,
+    Rep: std::fmt::Debug + ZeroCopySend + Copy + 'static,
+{
     let server = node
-        .service_builder(&service_name(&name)?)
-        .request_response::<StepRequest, StepReply>()
+        .service_builder(&service_name(name)?)
+        .request_response::<Req, Rep>()
+        .max_active_requests_per_client(active_requests)
         .open_or_create()
-        .map_err(|e| ierr(&name)(&e))?
+        .map_err(|e| ierr(name)(&e))?
         .server_builder()
         .create()
         .map_err(|e| ierr("step server")(&e))?;
-    Side::new(node, &name, server)
+    Side::new(node, name, server)
 }
 
-fn reset_side(node: &Node<ipc::Service>, instance: &str) -> Result<Side<ResetServer>, IoxError> {
-    let name = names::reset(instance);
+fn reset_side(node: &Node<ipc::Service>, name: &str) -> Result<Side<ResetServer>, IoxError> {
     let server = node
-        .service_builder(&service_name(&name)?)
+        .service_builder(&service_name(name)?)
         .request_response::<[u8], [u8]>()
         .open_or_create()
-        .map_err(|e| ierr(&name)(&e))?
+        .map_err(|e| ierr(name)(&e))?
         .server_builder()
         .initial_max_slice_len(4096)
         .allocation_strategy(AllocationStrategy::PowerOfTwo)
         .create()
         .map_err(|e| ierr("reset server")(&e))?;
-    Side::new(node, &name, server)
+    Side::new(node, name, server)
 }
 
 /// Removes the resources of dead iceoryx2 nodes (of this prefix).
@@ -101,12 +113,25 @@ pub fn cleanup_dead_nodes(node: &Node<ipc::Service>) {
 
 type Shared = Arc<Mutex<Instance>>;
 
-/// Answers every waiting step request; returns whether there were any.
-fn answer_steps(side: &Side<StepServer>, instance: &Shared) -> Result<bool, IoxError> {
+/// Answers every waiting step request with `step`; returns whether there were any.
+fn answer_steps<Req, Rep>(
+    side: &Side<TypedStepServer<Req, Rep>>,
+    instance: &Shared,
+    step: fn(&mut Instance, &Req, Instant) -> Rep,
+) -> Result<bool, IoxError>
+where
+    Req: std::fmt::Debug + ZeroCopySend + Copy + 'static,
+    Rep: std::fmt::Debug + ZeroCopySend + Copy + 'static,
+{
     let mut answered = false;
     while let Some(active) = side.server.receive().map_err(|e| ierr("step receive")(&e))? {
-        let reply = session::lock(instance).step(active.payload(), Instant::now());
-        active.send_copy(reply).map_err(|e| ierr("step reply")(&e))?;
+        let reply = step(&mut session::lock(instance), active.payload(), Instant::now());
+        // A client that has stopped waiting (a rig past its deadline drops the
+        // request it sent before) or is gone cannot take its reply: that is the
+        // client's loss, not a reason to stop serving.
+        if let Err(e) = active.send_copy(reply) {
+            tracing::debug!("a step reply could not be delivered: {e:?}");
+        }
         answered = true;
     }
     if answered {
@@ -121,14 +146,17 @@ fn answer_resets(
     side: &Side<ResetServer>,
     instance: &Shared,
     builder: &mut ResetBuilder,
+    protocol: Protocol,
 ) -> Result<(), IoxError> {
     let mut answered = false;
     while let Some(active) = side.server.receive().map_err(|e| ierr("reset receive")(&e))? {
-        let bytes = match builder.prepare(active.payload()) {
-            Ok(prepared) => session::lock(instance).start(prepared, Instant::now()),
-            Err(refused) => refused,
-        }
-        .encode();
+        let now = Instant::now();
+        let bytes = match (builder.prepare_for(active.payload(), protocol), protocol) {
+            (Ok(prepared), Protocol::V1) => session::lock(instance).start(prepared, now).encode(),
+            (Ok(prepared), Protocol::V2) => session::lock(instance).start_v2(prepared, now).encode(),
+            (Err(refused), Protocol::V1) => refused.encode(),
+            (Err(refused), Protocol::V2) => ResetReplyV2::new(refused, 0).encode(),
+        };
         let response = active
             .loan_slice_uninit(bytes.len())
             .map_err(|e| ierr("reset loan")(&e))?;
@@ -144,24 +172,65 @@ fn answer_resets(
     Ok(())
 }
 
-/// The step thread of an instance: blocks on the step-request event (or spins),
-/// then answers. Nothing else runs here, for the lowest latency.
+/// The step thread of an instance for one protocol: blocks on the step-request
+/// event (or spins), then answers. Nothing else runs here, for the lowest latency.
 fn serve_steps(
     options: &Iceoryx2Options,
     name: &str,
     instance: Shared,
     stop: &AtomicBool,
     ready: mpsc::Sender<Result<(), String>>,
+    protocol: Protocol,
 ) -> Result<(), IoxError> {
-    let setup = options
-        .node("pendubot-adrc-service")
-        .and_then(|node| step_side(&node, name).map(|side| (node, side)));
+    match protocol {
+        Protocol::V1 => serve_typed_steps::<StepRequest, StepReply>(
+            options,
+            name,
+            instance,
+            stop,
+            ready,
+            protocol,
+            Instance::step,
+        ),
+        Protocol::V2 => serve_typed_steps::<StepRequestV2, StepReplyV2>(
+            options,
+            name,
+            instance,
+            stop,
+            ready,
+            protocol,
+            Instance::step_v2,
+        ),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn serve_typed_steps<Req, Rep>(
+    options: &Iceoryx2Options,
+    name: &str,
+    instance: Shared,
+    stop: &AtomicBool,
+    ready: mpsc::Sender<Result<(), String>>,
+    protocol: Protocol,
+    step: fn(&mut Instance, &Req, Instant) -> Rep,
+) -> Result<(), IoxError>
+where
+    Req: std::fmt::Debug + ZeroCopySend + Copy + 'static,
+    Rep: std::fmt::Debug + ZeroCopySend + Copy + 'static,
+{
+    let setup = options.node("pendubot-adrc-service").and_then(|node| {
+        let active = match protocol {
+            Protocol::V1 => 4,
+            Protocol::V2 => crate::iox::V2_MAX_ACTIVE_REQUESTS,
+        };
+        step_side::<Req, Rep>(&node, &protocol.step(name), active).map(|side| (node, side))
+    });
     let (_node, side) = report_ready(setup, &ready)?;
     while !stop.load(Ordering::Relaxed) {
         if !options.busy_poll {
             wait_events(&side.requests, TICK)?;
-            answer_steps(&side, &instance)?;
-        } else if !answer_steps(&side, &instance)? {
+            answer_steps(&side, &instance, step)?;
+        } else if !answer_steps(&side, &instance, step)? {
             // Spinning needs no events, and the listener is never drained on
             // purpose: iceoryx2 sends an event's wake-up only when the previous
             // one has been taken, so with the listener left full every client
@@ -181,17 +250,18 @@ fn serve_resets(
     instance: Shared,
     stop: &AtomicBool,
     ready: mpsc::Sender<Result<(), String>>,
+    protocol: Protocol,
 ) -> Result<(), IoxError> {
     let setup = options.node("pendubot-adrc-service").and_then(|node| {
         cleanup_dead_nodes(&node);
-        reset_side(&node, name).map(|side| (node, side))
+        reset_side(&node, &protocol.reset(name)).map(|side| (node, side))
     });
     let (node, side) = report_ready(setup, &ready)?;
     let mut builder = ResetBuilder::new(name);
     let mut last_cleanup = Instant::now();
     while !stop.load(Ordering::Relaxed) {
         wait_events(&side.requests, TICK)?;
-        answer_resets(&side, &instance, &mut builder)?;
+        answer_resets(&side, &instance, &mut builder, protocol)?;
         let now = Instant::now();
         session::lock(&instance).expire(now);
         if now.duration_since(last_cleanup) >= CLEANUP_EVERY {
@@ -220,14 +290,28 @@ fn report_ready<T>(
 }
 
 impl Iceoryx2Server {
-    /// Serves `instances`, each on its own thread with its own session state; a
-    /// session silent for `session_timeout` is freed. Returns once all serve.
+    /// Serves `instances` over both protocols, each instance with its own
+    /// session state and threads; a session silent for `session_timeout` is
+    /// freed. Returns once all serve.
     pub fn start(
         options: &Iceoryx2Options,
         instances: &[String],
         session_timeout: Duration,
     ) -> Result<Self, IoxError> {
+        Self::start_with(options, instances, session_timeout, &Protocol::ALL)
+    }
+
+    /// As [`Self::start`], serving only `protocols` (`--protocols`).
+    pub fn start_with(
+        options: &Iceoryx2Options,
+        instances: &[String],
+        session_timeout: Duration,
+        protocols: &[Protocol],
+    ) -> Result<Self, IoxError> {
         names::validate_instances(instances).map_err(|e| IoxError(e.to_string()))?;
+        if protocols.is_empty() {
+            return Err(IoxError("no protocol to serve".into()));
+        }
         let stop = Arc::new(AtomicBool::new(false));
         let mut server = Self {
             stop: stop.clone(),
@@ -241,27 +325,32 @@ impl Iceoryx2Server {
                 Shared,
                 &AtomicBool,
                 mpsc::Sender<Result<(), String>>,
+                Protocol,
             ) -> Result<(), IoxError>;
-            for (role, serve) in [("reset", serve_resets as Serve), ("step", serve_steps as Serve)] {
-                let (tx, rx) = mpsc::channel();
-                let (options, name2, stop, instance) =
-                    (options.clone(), name.clone(), stop.clone(), instance.clone());
-                let handle = std::thread::Builder::new()
-                    .name(format!("iox2-{role}-{name}"))
-                    .spawn(move || serve(&options, &name2, instance, &stop, tx))
-                    .map_err(|e| IoxError(format!("cannot start a thread: {e}")))?;
-                server.threads.push((format!("{name} ({role})"), handle));
-                let failure = match rx.recv() {
-                    Ok(Ok(())) => None,
-                    Ok(Err(msg)) => Some(msg),
-                    Err(_) => Some("the server thread ended".to_owned()),
-                };
-                if let Some(msg) = failure {
-                    server.shutdown_inner();
-                    return Err(IoxError(format!("instance {name}: {msg}")));
+            for &protocol in protocols {
+                for (role, serve) in [("reset", serve_resets as Serve), ("step", serve_steps as Serve)] {
+                    let (tx, rx) = mpsc::channel();
+                    let (options, name2, stop, instance) =
+                        (options.clone(), name.clone(), stop.clone(), instance.clone());
+                    let handle = std::thread::Builder::new()
+                        .name(format!("iox2-{role}-{}-{name}", protocol.tag()))
+                        .spawn(move || serve(&options, &name2, instance, &stop, tx, protocol))
+                        .map_err(|e| IoxError(format!("cannot start a thread: {e}")))?;
+                    server
+                        .threads
+                        .push((format!("{name} ({role}, {})", protocol.tag()), handle));
+                    let failure = match rx.recv() {
+                        Ok(Ok(())) => None,
+                        Ok(Err(msg)) => Some(msg),
+                        Err(_) => Some("the server thread ended".to_owned()),
+                    };
+                    if let Some(msg) = failure {
+                        server.shutdown_inner();
+                        return Err(IoxError(format!("instance {name}: {msg}")));
+                    }
                 }
+                tracing::info!(instance = %name, service = %protocol.step(name), busy_poll = options.busy_poll, "iceoryx2 instance serving");
             }
-            tracing::info!(instance = %name, service = %names::step(name), busy_poll = options.busy_poll, "iceoryx2 instance serving");
         }
         Ok(server)
     }

@@ -21,7 +21,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
 
-use crate::wire::{StepReply, StepRequest};
+use crate::wire::{StepReply, StepReplyV2, StepRequest, StepRequestV2};
 
 /// The server's step port.
 pub type StepServer = Server<ipc::Service, StepRequest, (), StepReply, ()>;
@@ -29,12 +29,19 @@ pub type StepServer = Server<ipc::Service, StepRequest, (), StepReply, ()>;
 pub type ResetServer = Server<ipc::Service, [u8], (), [u8], ()>;
 /// The client's step port.
 pub type StepClientPort = Client<ipc::Service, StepRequest, (), StepReply, ()>;
+/// The client's v2 step port.
+pub type StepClientPortV2 = Client<ipc::Service, StepRequestV2, (), StepReplyV2, ()>;
 /// The client's reset port.
 pub type ResetClientPort = Client<ipc::Service, [u8], (), [u8], ()>;
 /// An event listener.
 pub type IoxListener = Listener<ipc::Service>;
 /// An event notifier.
 pub type IoxNotifier = Notifier<ipc::Service>;
+
+/// The requests a client of the v2 step service may have in flight: a rig
+/// sends on while the reply of a late step has not come (the v1 service keeps
+/// iceoryx2's default, 4; lockstep has one in flight).
+pub const V2_MAX_ACTIVE_REQUESTS: usize = 64;
 
 /// Largest reset payload and reset reply (bytes), as for zenoh.
 pub use crate::wire::MAX_RESET_LEN;

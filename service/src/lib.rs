@@ -23,7 +23,8 @@
 //!   (`zenoh_client`, `iceoryx2_client`);
 //! - `lockstep`: `link`, a session as the plant's `lockstep::ControllerLink`;
 //! - `cli`: `args`, the transports' command-line flags (clap) that the programs
-//!   share.
+//!   share, and `realtime`, the real-time knobs (`--cpu`, `--rt-priority`,
+//!   `--mlockall`).
 //!
 //! The programs `pendubot-adrc-service` and `service-bench` are the package
 //! `service-programs` (service/programs).
@@ -40,6 +41,8 @@ pub mod iox;
 #[cfg(feature = "lockstep")]
 pub mod link;
 pub mod pacing;
+#[cfg(feature = "cli")]
+pub mod realtime;
 pub mod reset;
 #[cfg(feature = "server")]
 pub mod session;

@@ -1,11 +1,14 @@
-//! A session of the service as the plant's `lockstep::ControllerLink`: what
-//! `pendubot run --controller zenoh|iceoryx2` drives, optionally paced at the
-//! sample rate of wall time (`--realtime`).
+//! A session of the service as the plant's controller: what `pendubot run
+//! --controller zenoh|iceoryx2` drives, over protocol v2. In lockstep
+//! ([`lockstep::ControllerLink`]) it waits for every reply, optionally paced at
+//! the sample rate of wall time (`--realtime`); as a rig ([`lockstep::RigLink`],
+//! `--rig`) it sends and takes the reply only if it comes by the deadline,
+//! telling the service at the next step which torque was applied.
 
 use std::time::{Duration, Instant};
 
 use adrc::{Measurement, Sample};
-use lockstep::{ControllerLink, ExperimentConfig, LinkError};
+use lockstep::{ControllerLink, ExperimentConfig, LinkError, RealtimeStats, RigLink};
 
 use crate::client::{ClientError, ServiceClient, Transport};
 use crate::reset::ResetParameters;
@@ -26,12 +29,19 @@ pub struct ServiceLink {
     pacing: Pacing,
     sample_time: f64,
     start: Option<Instant>,
+    /// The τ1 of the last reply: the torque applied over the sample before, in
+    /// lockstep (which applies every reply).
+    last_tau1: f64,
     deadline_misses: u64,
+    consecutive_misses: u64,
+    max_consecutive_misses: u64,
     steps: u64,
+    /// Whether it runs as a rig (the report says so).
+    rig: bool,
 }
 
 impl ServiceLink {
-    /// Starts a session with the experiment's controller and schedule on
+    /// Starts a v2 session with the experiment's controller and schedule on
     /// `transport` (named `name` in the report), connected to `instance`.
     pub fn start(
         transport: Box<dyn Transport + Send>,
@@ -42,11 +52,11 @@ impl ServiceLink {
     ) -> Result<Self, ClientError> {
         let mut client = ServiceClient::new(transport);
         let params = ResetParameters {
-            version: None,
             controller: Some(config.controller.clone()),
             trajectory: config.trajectory.clone(),
+            ..ResetParameters::default()
         };
-        client.reset(&params).map_err(|e| match e {
+        client.reset_v2(&params).map_err(|e| match e {
             ClientError::Refused { what, code, message } => ClientError::Refused {
                 what: format!("{what} of instance {instance}"),
                 code,
@@ -60,8 +70,12 @@ impl ServiceLink {
             pacing,
             sample_time: config.controller.sample_time,
             start: None,
+            last_tau1: 0.0,
             deadline_misses: 0,
+            consecutive_misses: 0,
+            max_consecutive_misses: 0,
             steps: 0,
+            rig: false,
         })
     }
 
@@ -73,23 +87,81 @@ impl ServiceLink {
         crate::pacing::wait_until(slot, self.pacing.busy_poll);
         slot
     }
+
+    fn count(&mut self, missed: bool) {
+        self.steps += 1;
+        if missed {
+            self.deadline_misses += 1;
+            self.consecutive_misses += 1;
+            self.max_consecutive_misses = self.max_consecutive_misses.max(self.consecutive_misses);
+        } else {
+            self.consecutive_misses = 0;
+        }
+    }
 }
 
 impl ControllerLink for ServiceLink {
     fn exchange(&mut self, k: u64, t: f64, m: Measurement) -> Result<Sample, LinkError> {
         let slot = self.pacing.realtime.then(|| self.pace(k));
-        let r = self.client.step(k, t, m.theta1, m.theta2)?;
-        if let Some(slot) = slot {
-            // The reply must come within the sample period that began at the slot.
-            if Instant::now() > slot + Duration::from_secs_f64(self.sample_time) {
-                self.deadline_misses += 1;
-            }
-        }
-        self.steps += 1;
+        let r = self.client.step_v2(k, t, m.theta1, m.theta2, self.last_tau1)?;
+        self.last_tau1 = r.tau1;
+        // Paced: the reply must come within the sample period that began at the slot.
+        let late = slot.is_some_and(|slot| Instant::now() > slot + Duration::from_secs_f64(self.sample_time));
+        self.count(late);
         Ok(r.sample())
     }
 
     fn report(&self) -> Vec<(String, String)> {
+        self.rows()
+    }
+
+    fn realtime_stats(&self) -> Option<RealtimeStats> {
+        self.pacing.realtime.then(|| self.stats(0))
+    }
+}
+
+impl RigLink for ServiceLink {
+    fn send(&mut self, k: u64, t: f64, m: Measurement, applied_previous: f64) -> Result<(), LinkError> {
+        self.rig = true;
+        Ok(self.client.send_v2(k, t, m.theta1, m.theta2, applied_previous)?)
+    }
+
+    fn receive_by(&mut self, k: u64, deadline: Instant) -> Result<Option<Sample>, LinkError> {
+        let reply = self.client.receive_v2(k, deadline)?;
+        self.count(reply.is_none());
+        Ok(reply.map(|r| r.sample()))
+    }
+
+    fn report(&self) -> Vec<(String, String)> {
+        self.rows()
+    }
+}
+
+impl Drop for ServiceLink {
+    /// Releases the session: the instance is free for the next run at once.
+    fn drop(&mut self) {
+        if self.client.session() != 0 {
+            // Best effort: a server that is gone frees the session on its own.
+            let _ = self.client.release_v2();
+        }
+    }
+}
+
+impl ServiceLink {
+    /// The round trips and deadlines, with `fallback_steps`.
+    fn stats(&self, fallback_steps: u64) -> RealtimeStats {
+        let s = self.client.round_trips().summary();
+        RealtimeStats {
+            deadline_misses: self.deadline_misses,
+            max_consecutive_misses: self.max_consecutive_misses,
+            fallback_steps,
+            rtt_p50_us: s.p50_us,
+            rtt_p99_us: s.p99_us,
+            rtt_max_us: s.max_us,
+        }
+    }
+
+    fn rows(&self) -> Vec<(String, String)> {
         let s = self.client.round_trips().summary();
         let mut rows = vec![
             (format!("{} round trips", self.transport), s.count.to_string()),
@@ -102,7 +174,15 @@ impl ControllerLink for ServiceLink {
                 format!("{:.1} us / {:.1} us", s.p999_us, s.max_us),
             ),
         ];
-        if self.pacing.realtime {
+        if self.rig {
+            rows.push((
+                "deadline misses".to_owned(),
+                format!(
+                    "{} of {} (reply after its deadline, not applied; {} in a row at most)",
+                    self.deadline_misses, self.steps, self.max_consecutive_misses
+                ),
+            ));
+        } else if self.pacing.realtime {
             rows.push((
                 "deadline misses".to_owned(),
                 format!(

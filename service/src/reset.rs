@@ -25,6 +25,9 @@ pub struct ResetParameters {
     /// v2: replace whatever session is live (logged by the server).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub takeover: Option<bool>,
+    /// v2: end the session `session` and start none (a client that is done).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub release: Option<bool>,
     /// The controller; absent, the paper's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub controller: Option<ControllerConfig>,
@@ -95,12 +98,15 @@ impl ResetParameters {
                 ),
             });
         }
-        if protocol == Protocol::V1 && (params.session.is_some() || params.takeover.is_some()) {
+        if protocol == Protocol::V1
+            && (params.session.is_some() || params.takeover.is_some() || params.release.is_some())
+        {
             return Err(ResetError {
                 status: Status::MalformedReset,
-                message: "reset payload is not the documented JSON: `session` and `takeover` are keys of \
-                          protocol v2 (pendubot/adrc/v2/...), not of v1"
-                    .into(),
+                message:
+                    "reset payload is not the documented JSON: `session`, `takeover` and `release` are keys \
+                          of protocol v2 (pendubot/adrc/v2/...), not of v1"
+                        .into(),
             });
         }
         Ok(params)
@@ -129,6 +135,7 @@ mod tests {
             version: Some(1),
             session: None,
             takeover: None,
+            release: None,
             controller: Some(ControllerConfig {
                 torque_limit: Some(2.0),
                 ..ControllerConfig::default()

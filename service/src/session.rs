@@ -153,13 +153,15 @@ impl Instance {
                  error of the controller core, logged by the server)",
             ));
         };
-        let (session, takeover) = (params.session, params.takes_over());
+        let (session, takeover, release) =
+            (params.session, params.takes_over(), params.release == Some(true));
         built
             .map(|controller| PreparedReset {
                 controller,
                 protocol,
                 session,
                 takeover,
+                release,
             })
             .map_err(|e| {
                 tracing::warn!(instance = %name, "reset refused: {e}");
@@ -210,8 +212,33 @@ impl Instance {
                 );
             }
         }
+        if prepared.release {
+            return self.release(prepared.session);
+        }
         let (reply, id) = self.start_session(prepared.controller, Protocol::V2, now);
         ResetReplyV2::new(reply, id)
+    }
+
+    /// `release: true` (checked above to be the live session's, if one is live):
+    /// ends it and starts none.
+    fn release(&mut self, id: Option<u64>) -> ResetReplyV2 {
+        let reply = match (self.session.take(), id) {
+            (Some(s), Some(id)) if s.id == id => {
+                tracing::info!(instance = %self.name, session = s.number, "session released by its client");
+                ResetReply::new(
+                    Status::Ok,
+                    format!("session {} of instance {} released", s.number, self.name),
+                )
+            }
+            (live, _) => {
+                self.session = live;
+                ResetReply::new(
+                    Status::WrongSession,
+                    "release refused: it must carry the id of the live session",
+                )
+            }
+        };
+        ResetReplyV2::new(reply, 0)
     }
 
     /// A new session of `protocol` with `controller`, replacing any; its reply
@@ -466,6 +493,8 @@ pub struct PreparedReset {
     session: Option<u64>,
     /// v2: `takeover: true`.
     takeover: bool,
+    /// v2: `release: true`.
+    release: bool,
 }
 
 impl PreparedReset {

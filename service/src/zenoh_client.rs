@@ -8,7 +8,9 @@ use zenoh::query::{ConsolidationMode, Querier, QueryTarget, Reply};
 use zenoh::{Session, Wait};
 
 use crate::client::{ClientError, Transport};
-use crate::wire::{names, ResetReply, StepReply, StepRequest};
+use crate::wire::{
+    names, Protocol, ResetReply, ResetReplyV2, StepReply, StepReplyV2, StepRequest, StepRequestV2,
+};
 use crate::zenoh_config::ZenohOptions;
 
 /// A zenoh connection to one instance.
@@ -16,8 +18,12 @@ pub struct ZenohTransport {
     _session: Session,
     step: Querier<'static>,
     reset: Querier<'static>,
+    step_v2: Querier<'static>,
+    reset_v2: Querier<'static>,
     step_key: String,
     reset_key: String,
+    /// The replies of the v2 step sent last, until the next is sent.
+    pending_v2: Option<FifoChannelHandler<Reply>>,
     timeout: Duration,
     busy_poll: bool,
 }
@@ -45,7 +51,8 @@ impl ZenohTransport {
                 options.connect
             ))
         })?;
-        let alive = names::alive(instance);
+        // Either protocol's token: a server may serve v1, v2 or both.
+        let alive = format!("pendubot/adrc/*/{instance}/alive");
         let replies = session
             .liveliness()
             .get(&alive)
@@ -71,8 +78,11 @@ impl ZenohTransport {
         Ok(Self {
             step: querier(&names::step(instance))?,
             reset: querier(&names::reset(instance))?,
+            step_v2: querier(&Protocol::V2.step(instance))?,
+            reset_v2: querier(&Protocol::V2.reset(instance))?,
             step_key: names::step(instance),
             reset_key: names::reset(instance),
+            pending_v2: None,
             _session: session,
             timeout,
             busy_poll: options.busy_poll,
@@ -85,23 +95,37 @@ impl ZenohTransport {
         } else {
             (&self.step, &self.step_key)
         };
+        self.ask_on(querier, key, payload)
+    }
+
+    fn ask_on(
+        &self,
+        querier: &Querier<'static>,
+        key: &str,
+        payload: Vec<u8>,
+    ) -> Result<Vec<u8>, ClientError> {
         let replies = querier.get().payload(payload).wait().map_err(terr)?;
         match self.first_reply(&replies) {
-            Some(reply) => match reply.result() {
-                Ok(sample) => Ok(sample.payload().to_bytes().into_owned()),
-                Err(e) => Err(ClientError::BadReply {
-                    what: key.clone(),
-                    detail: format!(
-                        "zenoh error reply: {}",
-                        String::from_utf8_lossy(&e.payload().to_bytes())
-                    ),
-                }),
-            },
+            Some(reply) => reply_bytes(reply, key),
             None => Err(ClientError::Timeout {
-                what: key.clone(),
+                what: key.to_owned(),
                 timeout: self.timeout,
             }),
         }
+    }
+}
+
+/// The payload of a reply; a zenoh error reply is an error.
+fn reply_bytes(reply: Reply, key: &str) -> Result<Vec<u8>, ClientError> {
+    match reply.result() {
+        Ok(sample) => Ok(sample.payload().to_bytes().into_owned()),
+        Err(e) => Err(ClientError::BadReply {
+            what: key.to_owned(),
+            detail: format!(
+                "zenoh error reply: {}",
+                String::from_utf8_lossy(&e.payload().to_bytes())
+            ),
+        }),
     }
 }
 
@@ -145,5 +169,73 @@ impl Transport for ZenohTransport {
 
     fn step_raw(&mut self, bytes: &[u8]) -> Result<Vec<u8>, ClientError> {
         self.ask(false, bytes.to_vec())
+    }
+
+    fn reset_v2(&mut self, payload: &[u8]) -> Result<ResetReplyV2, ClientError> {
+        let key = Protocol::V2.reset(self.instance_of_step_key());
+        let bytes = self.ask_on(&self.reset_v2, &key, payload.to_vec())?;
+        ResetReplyV2::decode(&bytes).ok_or_else(|| ClientError::BadReply {
+            what: key,
+            detail: format!("{} bytes, not a v2 reset reply", bytes.len()),
+        })
+    }
+
+    fn send_step_v2(&mut self, request: &StepRequestV2) -> Result<(), ClientError> {
+        // The replies of the previous request, if any are still to come, are
+        // dropped with its handler: a late reply is never taken for this one.
+        self.pending_v2 = None;
+        let replies = self
+            .step_v2
+            .get()
+            .payload(request.encode().to_vec())
+            .wait()
+            .map_err(terr)?;
+        self.pending_v2 = Some(replies);
+        Ok(())
+    }
+
+    fn receive_step_v2(&mut self, deadline: Instant) -> Result<Option<StepReplyV2>, ClientError> {
+        let Some(replies) = &self.pending_v2 else {
+            return Ok(None);
+        };
+        let reply = if self.busy_poll {
+            loop {
+                match replies.try_recv() {
+                    Ok(Some(reply)) => break Some(reply),
+                    Ok(None) if Instant::now() < deadline => crate::pacing::spin_once(),
+                    Ok(None) | Err(_) => break None,
+                }
+            }
+        } else {
+            // Err: the query ended without a reply (zenoh's own timeout).
+            replies.recv_deadline(deadline).ok().flatten()
+        };
+        let Some(reply) = reply else {
+            return Ok(None);
+        };
+        self.pending_v2 = None;
+        let key = Protocol::V2.step(self.instance_of_step_key());
+        let bytes = reply_bytes(reply, &key)?;
+        StepReplyV2::decode(&bytes)
+            .map(Some)
+            .ok_or_else(|| ClientError::BadReply {
+                what: key,
+                detail: format!("{} bytes instead of 64", bytes.len()),
+            })
+    }
+
+    fn step_timeout(&self) -> Duration {
+        self.timeout
+    }
+}
+
+impl ZenohTransport {
+    /// The instance name, from the v1 step key `pendubot/adrc/v1/<instance>/step`.
+    fn instance_of_step_key(&self) -> &str {
+        self.step_key
+            .strip_prefix(names::PREFIX)
+            .and_then(|rest| rest.strip_prefix('/'))
+            .and_then(|rest| rest.strip_suffix("/step"))
+            .unwrap_or("?")
     }
 }

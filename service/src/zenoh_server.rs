@@ -1,5 +1,6 @@
-//! The zenoh server: per instance, the queryables `pendubot/adrc/v1/<instance>/step`
-//! and `.../reset` and the liveliness token `.../alive`, all on one zenoh session.
+//! The zenoh server: per instance and protocol served (v1, v2), the queryables
+//! `pendubot/adrc/vN/<instance>/step` and `.../reset` and the liveliness token
+//! `.../alive`, all on one zenoh session.
 //! Each query is handed to the transport-independent [`Instance`]: a step on
 //! zenoh's own thread (microseconds), a reset on the instance's reset thread,
 //! which builds the controller with a [`ResetBuilder`] (off zenoh's threads, so
@@ -17,6 +18,7 @@ use zenoh::{Session, Wait};
 
 use crate::session::{self, Instance, ResetBuilder};
 use crate::wire::names::{self, InvalidInstances};
+use crate::wire::Protocol;
 use crate::zenoh_config::{ZenohConfigError, ZenohOptions};
 
 /// An error of the zenoh server.
@@ -39,9 +41,8 @@ fn zerr(e: impl std::fmt::Display) -> ZenohServerError {
 
 struct Served {
     instance: Arc<Mutex<Instance>>,
-    _step: Queryable<()>,
-    _reset: Queryable<()>,
-    token: LivelinessToken,
+    /// Per protocol: the step and reset queryables and the liveliness token.
+    doors: Vec<(Queryable<()>, Queryable<()>, LivelinessToken)>,
     /// The thread that answers the instance's resets.
     resets: JoinHandle<()>,
 }
@@ -62,22 +63,26 @@ const RESET_TICK: Duration = Duration::from_millis(50);
 fn serve_resets(
     name: String,
     instance: Arc<Mutex<Instance>>,
-    queries: mpsc::Receiver<Query>,
+    queries: mpsc::Receiver<(Query, Protocol)>,
     stop: Arc<AtomicBool>,
 ) {
     let mut builder = ResetBuilder::new(&name);
     while !stop.load(Ordering::Relaxed) {
-        let query = match queries.recv_timeout(RESET_TICK) {
+        let (query, protocol) = match queries.recv_timeout(RESET_TICK) {
             Ok(q) => q,
             Err(mpsc::RecvTimeoutError::Timeout) => continue,
             Err(mpsc::RecvTimeoutError::Disconnected) => break,
         };
         let bytes = payload_of(&query).into_owned();
-        let r = match builder.prepare(&bytes) {
-            Ok(prepared) => session::lock(&instance).start(prepared, Instant::now()),
-            Err(refused) => refused,
+        let prepared = builder.prepare_for(&bytes, protocol);
+        let now = Instant::now();
+        let encoded = match (prepared, protocol) {
+            (Ok(prepared), Protocol::V1) => session::lock(&instance).start(prepared, now).encode(),
+            (Ok(prepared), Protocol::V2) => session::lock(&instance).start_v2(prepared, now).encode(),
+            (Err(refused), Protocol::V1) => refused.encode(),
+            (Err(refused), Protocol::V2) => crate::wire::ResetReplyV2::new(refused, 0).encode(),
         };
-        reply(&query, r.encode());
+        reply(&query, encoded);
     }
 }
 
@@ -94,30 +99,34 @@ fn reply(query: &Query, bytes: Vec<u8>) {
 }
 
 impl ZenohServer {
-    /// Opens a zenoh session (peer mode) and serves `instances`, each with its own
-    /// session state; a session silent for `session_timeout` is freed.
+    /// Opens a zenoh session (peer mode) and serves `instances` over both
+    /// protocols, each with its own session state; a session silent for
+    /// `session_timeout` is freed.
     pub fn start(
         options: &ZenohOptions,
         instances: &[String],
         session_timeout: Duration,
     ) -> Result<Self, ZenohServerError> {
+        Self::start_with(options, instances, session_timeout, &Protocol::ALL)
+    }
+
+    /// As [`Self::start`], serving only `protocols` (`--protocols`).
+    pub fn start_with(
+        options: &ZenohOptions,
+        instances: &[String],
+        session_timeout: Duration,
+        protocols: &[Protocol],
+    ) -> Result<Self, ZenohServerError> {
         names::validate_instances(instances)?;
+        if protocols.is_empty() {
+            return Err(ZenohServerError::Zenoh("no protocol to serve".into()));
+        }
         let config = options.config("peer")?;
         let session = zenoh::open(config).wait().map_err(zerr)?;
         let stop = Arc::new(AtomicBool::new(false));
         let mut served = Vec::new();
         for name in instances {
             let instance = Arc::new(Mutex::new(Instance::new(name, session_timeout)));
-            let inst = instance.clone();
-            let step = session
-                .declare_queryable(names::step(name))
-                .callback(move |query: Query| {
-                    let bytes = payload_of(&query);
-                    let r = session::lock(&inst).step_bytes(&bytes, Instant::now());
-                    reply(&query, r.encode().to_vec());
-                })
-                .wait()
-                .map_err(zerr)?;
             let (queries, pending) = mpsc::channel();
             let resets = {
                 let (name, instance, stop) = (name.clone(), instance.clone(), stop.clone());
@@ -126,26 +135,43 @@ impl ZenohServer {
                     .spawn(move || serve_resets(name, instance, pending, stop))
                     .map_err(|e| ZenohServerError::Zenoh(format!("cannot start a thread: {e}")))?
             };
-            let reset = session
-                .declare_queryable(names::reset(name))
-                .callback(move |query: Query| {
-                    // Answered by the instance's reset thread; it is gone only
-                    // when the server shuts down.
-                    let _ = queries.send(query);
-                })
-                .wait()
-                .map_err(zerr)?;
-            let token = session
-                .liveliness()
-                .declare_token(names::alive(name))
-                .wait()
-                .map_err(zerr)?;
-            tracing::info!(instance = %name, key = %names::step(name), "zenoh instance serving");
+            let mut doors = Vec::new();
+            for &protocol in protocols {
+                let inst = instance.clone();
+                let step = session
+                    .declare_queryable(protocol.step(name))
+                    .callback(move |query: Query| {
+                        let bytes = payload_of(&query);
+                        let now = Instant::now();
+                        let encoded = match protocol {
+                            Protocol::V1 => session::lock(&inst).step_bytes(&bytes, now).encode().to_vec(),
+                            Protocol::V2 => session::lock(&inst).step_v2_bytes(&bytes, now).encode().to_vec(),
+                        };
+                        reply(&query, encoded);
+                    })
+                    .wait()
+                    .map_err(zerr)?;
+                let queries = queries.clone();
+                let reset = session
+                    .declare_queryable(protocol.reset(name))
+                    .callback(move |query: Query| {
+                        // Answered by the instance's reset thread; it is gone only
+                        // when the server shuts down.
+                        let _ = queries.send((query, protocol));
+                    })
+                    .wait()
+                    .map_err(zerr)?;
+                let token = session
+                    .liveliness()
+                    .declare_token(protocol.alive(name))
+                    .wait()
+                    .map_err(zerr)?;
+                tracing::info!(instance = %name, key = %protocol.step(name), "zenoh instance serving");
+                doors.push((step, reset, token));
+            }
             served.push(Served {
                 instance,
-                _step: step,
-                _reset: reset,
-                token,
+                doors,
                 resets,
             });
         }
@@ -174,9 +200,11 @@ impl ZenohServer {
     pub fn shutdown(self) -> Result<(), ZenohServerError> {
         self.stop.store(true, Ordering::Relaxed);
         for s in self.served {
-            s.token.undeclare().wait().map_err(zerr)?;
-            s._step.undeclare().wait().map_err(zerr)?;
-            s._reset.undeclare().wait().map_err(zerr)?;
+            for (step, reset, token) in s.doors {
+                token.undeclare().wait().map_err(zerr)?;
+                step.undeclare().wait().map_err(zerr)?;
+                reset.undeclare().wait().map_err(zerr)?;
+            }
             if s.resets.join().is_err() {
                 tracing::error!("a reset thread panicked");
             }

@@ -568,7 +568,7 @@ fn the_checks_see_drift() {
     let doc_edits = [
         ("| 5 | `bad_time` |", "| 5 | `late_time` |"),
         ("| 9 | `invalid_parameters` |", "| 10 | `invalid_parameters` |"),
-        ("Codes 10 and above", "Codes 11 and above"),
+        ("Codes 13 and above", "Codes 14 and above"),
         (
             "| 24 | 8 | f64 | `flat_output` |",
             "| 24 | 8 | f64 | `flat_reference` |",

@@ -43,6 +43,7 @@ fn the_server_keeps_its_flags() {
         expected(&[
             ("--transport", None),
             ("--instance", None),
+            ("--protocols", Some("v1,v2")),
             ("--listen", None),
             ("--connect", None),
             ("--zenoh-lowlatency", None),
@@ -51,6 +52,9 @@ fn the_server_keeps_its_flags() {
             ("--session-timeout", Some("5")),
             ("--iceoryx2-prefix", None),
             ("--busy-poll", None),
+            ("--cpu", None),
+            ("--rt-priority", None),
+            ("--mlockall", None),
             ("--help", None),
             ("--version", None),
         ])
@@ -69,6 +73,9 @@ fn the_bench_keeps_its_flags() {
             ("--zenoh-lowlatency", None),
             ("--pin", None),
             ("--only", None),
+            ("--cpu", None),
+            ("--rt-priority", None),
+            ("--mlockall", None),
             ("--help", None),
         ])
     );

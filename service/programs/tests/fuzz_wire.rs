@@ -226,6 +226,7 @@ impl Generator {
             version: Some(1),
             controller: Some(config),
             trajectory: Some(schedule),
+            ..ResetParameters::default()
         }
         .encode();
         Self {
@@ -392,6 +393,7 @@ impl Generator {
             version: None,
             controller: Some(setup.config),
             trajectory: Some(setup.schedule),
+            ..ResetParameters::default()
         }
         .encode()
     }

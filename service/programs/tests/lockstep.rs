@@ -82,6 +82,7 @@ fn instances_never_mix(target: Target) {
         version: Some(1),
         controller: Some(config_b.clone()),
         trajectory: Some(schedule_b.clone()),
+        ..ResetParameters::default()
     };
     let default = ControllerConfig::default();
     let mut ref_a = adrc::Controller::new(&default, Schedule::paper(&default.model.betas())).unwrap();

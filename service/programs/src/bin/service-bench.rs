@@ -5,7 +5,9 @@
 //! alternating blocks of 1000 round trips so that both see the same load (with
 //! `--busy-poll` the iceoryx2 server of the idle path is paused with SIGSTOP, so
 //! that only one server spins at a time). `--pin` puts the servers on CPU 1 and the
-//! client on CPU 0, for the same thread placement on both paths. Release build only:
+//! client on CPU 0, for the same thread placement on both paths. `--cpu N`,
+//! `--rt-priority P` and `--mlockall` (service::realtime) are applied to the bench
+//! before it starts anything, and given to the servers it starts. Release build only:
 //! `cargo run --release -p service-programs --bin service-bench`.
 
 use std::process::{Child, Command, Stdio};
@@ -18,6 +20,7 @@ use iceoryx2::prelude::*;
 use service::args::SecondsRange;
 use service::client::{Iceoryx2Transport, ZenohTransport};
 use service::iox::{reply_event, service_name, wait_events, Iceoryx2Options, IoxListener, IoxNotifier};
+use service::realtime::RealtimeArgs;
 use service::stats::{RoundTripSummary, RoundTrips};
 use service::zenoh_config::ZenohOptions;
 use service::{ResetParameters, ServiceClient, Transport};
@@ -59,11 +62,14 @@ struct Args {
     /// Pin the servers to CPU 1 and the client to CPU 0, so that protocol and
     /// bare get the same placement (unpinned, the scheduler may put a pair of
     /// threads that wake each other on one CPU or on two, a different latency).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "cpu")]
     pin: bool,
     /// Only this transport; default both.
     #[arg(long, value_parser = ["zenoh", "iceoryx2"])]
     only: Option<String>,
+    // --cpu, --rt-priority, --mlockall: the bench's, and given to its servers.
+    #[command(flatten)]
+    realtime: RealtimeArgs,
 }
 
 /// `--duration`: 1 ms to 1 hour of paced round trips (at most 3.6 million, each
@@ -338,6 +344,24 @@ fn free_port() -> u16 {
 
 fn main() {
     let args = Args::parse();
+    // Before any thread or server is started: they inherit the affinity and the
+    // scheduling policy (and the servers are given the flags, for the lock of memory).
+    let who = match args.command {
+        Some(Cmd::EchoServer { .. }) => "service-bench echo-server",
+        None => "service-bench",
+    };
+    match args
+        .realtime
+        .check_busy_poll(args.busy_poll)
+        .and_then(|()| args.realtime.apply())
+    {
+        Ok(applied) if !applied.is_empty() => eprintln!("{who}: real-time: {applied}"),
+        Ok(_) => {}
+        Err(e) => {
+            eprintln!("{who}: {e}");
+            std::process::exit(1);
+        }
+    }
     if let Some(Cmd::EchoServer {
         listen,
         prefix,
@@ -400,7 +424,7 @@ fn main() {
                 let endpoint = &endpoints[p];
                 let mut cmd = if p == 0 {
                     let mut c = Command::new(sibling("pendubot-adrc-service"));
-                    c.args(["--instance", "bench"]);
+                    c.args(["--instance", "bench"]).args(args.realtime.to_args());
                     if transport == "zenoh" {
                         c.args(["--transport", "zenoh", "--listen", endpoint]);
                         c.args(args.zenoh_lowlatency.then_some("--zenoh-lowlatency"));
@@ -412,6 +436,7 @@ fn main() {
                     c
                 } else {
                     let mut c = Command::new(std::env::current_exe().unwrap());
+                    c.args(args.realtime.to_args());
                     c.args(["echo-server", "--listen", endpoint, "--prefix", &prefix]);
                     c.args(["--transport", transport]);
                     c.args(args.zenoh_lowlatency.then_some("--zenoh-lowlatency"));
