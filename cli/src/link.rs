@@ -70,13 +70,28 @@ pub fn open(args: &LinkArgs, config: &ExperimentConfig) -> anyhow::Result<Box<dy
             Ok(Box::new(link))
         }
         #[cfg(feature = "service")]
-        ControllerKind::Zenoh => Ok(Box::new(crate::service_link::zenoh(&args.service, config)?)),
-        #[cfg(feature = "service")]
-        ControllerKind::Iceoryx2 => Ok(Box::new(crate::service_link::iceoryx2(&args.service, config)?)),
+        ControllerKind::Zenoh | ControllerKind::Iceoryx2 => Ok(Box::new(open_service(args, config)?)),
         #[cfg(not(feature = "service"))]
         kind @ (ControllerKind::Zenoh | ControllerKind::Iceoryx2) => {
             let name = kind.to_possible_value().expect("no variant is skipped");
             bail!("--controller {}: {WITHOUT_SERVICE}", name.get_name())
+        }
+    }
+}
+
+/// The service link of `--controller zenoh|iceoryx2`, with the real-time knobs
+/// applied first.
+#[cfg(feature = "service")]
+pub fn open_service(
+    args: &LinkArgs,
+    config: &ExperimentConfig,
+) -> anyhow::Result<service::link::ServiceLink> {
+    crate::service_link::apply_realtime_knobs(&args.service)?;
+    match args.controller {
+        ControllerKind::Zenoh => crate::service_link::zenoh(&args.service, config),
+        ControllerKind::Iceoryx2 => crate::service_link::iceoryx2(&args.service, config),
+        ControllerKind::Inproc | ControllerKind::Fmu => {
+            bail!("--rig, --cpu, --rt-priority and --mlockall need --controller zenoh or iceoryx2")
         }
     }
 }

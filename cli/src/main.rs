@@ -98,6 +98,22 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     experiment.validate()?;
     config::check_length(&experiment).map_err(anyhow::Error::msg)?;
 
+    #[cfg(feature = "service")]
+    {
+        // Checks the rig's flags (also that none is given without --rig).
+        let options = service_link::rig_options(&args.link.service, &experiment)?;
+        if args.link.service.rig {
+            return run_rig(args, &experiment, options);
+        }
+    }
+    #[cfg(feature = "service")]
+    if args.link.controller != link::ControllerKind::Zenoh
+        && args.link.controller != link::ControllerKind::Iceoryx2
+        && !args.link.service.realtime_knobs.to_args().is_empty()
+    {
+        anyhow::bail!("--cpu, --rt-priority and --mlockall need --controller zenoh or iceoryx2");
+    }
+
     // A run of `pendubot robustness` written as a config ([robustness]) names its
     // controller: the baselines run in this process.
     let mut link = match experiment.robustness.as_ref().map(|r| r.controller.as_str()) {
@@ -112,17 +128,54 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
         }
         _ => link::open(&args.link, &experiment)?,
     };
-    let result = lockstep::run(&experiment, link.as_mut())?;
+    let mut result = lockstep::run(&experiment, link.as_mut())?;
+    result.metrics.realtime = link.realtime_stats();
+    report(args, &result, &link.report())
+}
 
-    output::write_all(&args.out, &result, !args.no_plots).map_err(anyhow::Error::msg)?;
+/// Writes trace.csv, metrics.json and the plots, and prints the summary (or the
+/// JSON).
+fn report(
+    args: &RunArgs,
+    result: &lockstep::RunOutput,
+    link_report: &[(String, String)],
+) -> anyhow::Result<()> {
+    output::write_all(&args.out, result, !args.no_plots).map_err(anyhow::Error::msg)?;
     if args.json {
         println!("{}", output::metrics_json(&result.metrics));
         // stdout carries only the JSON; the link's report goes to stderr.
-        for (name, value) in link.report() {
+        for (name, value) in link_report {
             eprintln!("{name}: {value}");
         }
     } else {
-        output::print_summary(&args.out, &result, !args.no_plots, &link.report());
+        output::print_summary(&args.out, result, !args.no_plots, link_report);
     }
     Ok(())
+}
+
+/// `--rig`: the experiment as a rig runs it; the trace and metrics are written
+/// even when the rig stopped early, and then the run ends with its error.
+#[cfg(feature = "service")]
+fn run_rig(
+    args: &RunArgs,
+    experiment: &lockstep::ExperimentConfig,
+    options: lockstep::RigOptions,
+) -> anyhow::Result<()> {
+    if experiment.robustness.is_some() {
+        anyhow::bail!("--rig runs the ADRC of the service; a [robustness] run is not one");
+    }
+    let link = link::open_service(&args.link, experiment)?;
+    let (run, link_report) = service_link::run_rig(options, experiment, link)?;
+    let result = lockstep::RunOutput {
+        trace: run.trace,
+        metrics: run.metrics,
+    };
+    report(args, &result, &link_report)?;
+    match run.stopped {
+        None => Ok(()),
+        Some(e) => Err(anyhow::anyhow!(
+            "the rig stopped: {e} (trace.csv and metrics.json up to there are in {})",
+            args.out.display()
+        )),
+    }
 }

@@ -6,13 +6,14 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use anyhow::anyhow;
-use clap::Args;
-use lockstep::ExperimentConfig;
-use service::args::{Iceoryx2Args, ZenohArgs, SERVICE_TIMEOUT};
+use anyhow::{anyhow, bail};
+use clap::{Args, ValueEnum};
+use lockstep::{ExperimentConfig, OnMiss, RigOptions, RigRun};
+use service::args::{Iceoryx2Args, SecondsRange, ZenohArgs, SERVICE_TIMEOUT};
 use service::client::{Iceoryx2Transport, ZenohTransport};
 use service::iox::Iceoryx2Options;
 use service::link::{Pacing, ServiceLink};
+use service::realtime::RealtimeArgs;
 use service::zenoh_config::ZenohOptions;
 use service::Transport;
 
@@ -41,6 +42,46 @@ pub struct ServiceArgs {
     /// core busy).
     #[arg(long)]
     pub busy_poll: bool,
+    /// Run as a rig does: the plant advances in wall-clock real time, one sample
+    /// every period whether or not the reply has come; a reply after its
+    /// `--deadline` is not applied, the `--on-miss` fallback is (and the service
+    /// is told, protocol v2). trace.csv's `applied` column says which.
+    #[arg(long)]
+    pub rig: bool,
+    /// With --rig: how long after the start of its sample a reply may come and
+    /// still be applied (s, more than 0 and at most one sample period; default 80 %
+    /// of the sample period).
+    #[arg(long, allow_hyphen_values = true, value_parser = |s: &str| DEADLINE.parse(s))]
+    pub deadline: Option<f64>,
+    /// With --rig: what the rig applies over a sample whose reply is late
+    /// [default: hold].
+    #[arg(long, value_enum)]
+    pub on_miss: Option<OnMissArg>,
+    /// With --rig: after this many late replies in a row, apply zero torque and
+    /// stop with an error (trace.csv and metrics.json are still written)
+    /// [default: 20].
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub max_consecutive_misses: Option<u64>,
+    // --cpu, --rt-priority, --mlockall
+    #[command(flatten)]
+    pub realtime_knobs: RealtimeArgs,
+}
+
+/// `--deadline`: more than 0, at most 1 s (and at most the sample period, checked
+/// against the configuration).
+const DEADLINE: SecondsRange = SecondsRange {
+    min: 1e-7,
+    max: 1.0,
+    words: "0.1 µs to 1 s",
+};
+
+/// `--on-miss`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum OnMissArg {
+    /// Hold the torque applied over the sample before.
+    Hold,
+    /// Apply zero.
+    Zero,
 }
 
 fn timeout(args: &ServiceArgs) -> anyhow::Result<Duration> {
@@ -68,6 +109,60 @@ pub fn iceoryx2(args: &ServiceArgs, config: &ExperimentConfig) -> anyhow::Result
     };
     let t = Iceoryx2Transport::connect(&options, &args.instance, timeout(args)?)?;
     start(Box::new(t), "iceoryx2", args, config)
+}
+
+/// Applies `--cpu`, `--rt-priority`, `--mlockall` (before any transport thread
+/// is started, so that they inherit them); a line for stderr saying what was.
+pub fn apply_realtime_knobs(args: &ServiceArgs) -> anyhow::Result<()> {
+    let applied = args.realtime_knobs.apply()?;
+    if !applied.is_empty() {
+        eprintln!("pendubot: real-time: {applied}");
+    }
+    Ok(())
+}
+
+/// The rig's options from the flags, checked against the sample period.
+pub fn rig_options(args: &ServiceArgs, config: &ExperimentConfig) -> anyhow::Result<RigOptions> {
+    if !args.rig {
+        for (given, flag) in [
+            (args.deadline.is_some(), "--deadline"),
+            (args.on_miss.is_some(), "--on-miss"),
+            (args.max_consecutive_misses.is_some(), "--max-consecutive-misses"),
+        ] {
+            if given {
+                bail!("{flag} is a flag of --rig");
+            }
+        }
+    }
+    let ts = config.controller.sample_time;
+    let mut options = RigOptions::for_sample_time(ts);
+    if let Some(d) = args.deadline {
+        if d > ts {
+            bail!("--deadline {d} s is longer than the sample period {ts} s: a reply must come within its sample");
+        }
+        options.deadline = DEADLINE.duration(d).map_err(|e| anyhow!("--deadline {e}"))?;
+    }
+    options.on_miss = match args.on_miss.unwrap_or(OnMissArg::Hold) {
+        OnMissArg::Hold => OnMiss::Hold,
+        OnMissArg::Zero => OnMiss::Zero,
+    };
+    options.max_consecutive_misses = args
+        .max_consecutive_misses
+        .unwrap_or(options.max_consecutive_misses);
+    options.busy_poll = args.busy_poll;
+    Ok(options)
+}
+
+/// `--rig`: runs the experiment as a rig against the service over `link`; the
+/// run (partial if it stopped) and the link's report.
+pub fn run_rig(
+    options: RigOptions,
+    config: &ExperimentConfig,
+    mut link: ServiceLink,
+) -> anyhow::Result<(RigRun, Vec<(String, String)>)> {
+    let run = lockstep::run_rig(config, &mut link, options)?;
+    let report = lockstep::RigLink::report(&link);
+    Ok((run, report))
 }
 
 fn start(
