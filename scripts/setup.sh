@@ -49,6 +49,9 @@ fi
 # cargo-machete: scripts/test.sh fails on a dependency no crate uses.
 # cargo-zigbuild: fmu-package builds the FMUs' libraries for glibc 2.17 with zig
 # (PyPI's ziglang, in the virtual environment above).
+# zenohd: the zenoh router that service/programs/tests/netns.rs puts between the rig
+# and the service; the same version as Cargo.lock's zenoh (a router of another
+# version may not speak the same protocol).
 install_cargo_tool() { # crate version binary
   if ! "$3" --version 2>/dev/null | grep -qF "$2"; then
     echo "setup: installing $1 $2"
@@ -57,3 +60,4 @@ install_cargo_tool() { # crate version binary
 }
 install_cargo_tool cargo-machete 0.9.2 cargo-machete
 install_cargo_tool cargo-zigbuild 0.25.0 cargo-zigbuild
+install_cargo_tool zenohd 1.10.2 zenohd
