@@ -322,6 +322,15 @@ mod tests {
         }
     }
 
+    /// The rig's defaults with a deadline no answer of this in-process link can
+    /// miss however loaded the machine (its late answers are the ones it withholds).
+    fn options() -> RigOptions {
+        RigOptions {
+            deadline: Duration::from_secs(60),
+            ..RigOptions::for_sample_time(1e-3)
+        }
+    }
+
     fn bits(trace: &Trace) -> Vec<[u64; crate::trace::TRACE_COLUMN_COUNT]> {
         trace.rows.iter().map(|r| r.values().map(f64::to_bits)).collect()
     }
@@ -330,7 +339,7 @@ mod tests {
     fn without_a_miss_the_rig_is_the_lockstep_run_to_the_bit() {
         let c = config(0.3);
         let lockstep = run(&c, &mut InProcess(c.controller().unwrap())).unwrap();
-        let rig = run_rig(&c, &mut delayed(&c, |_| false), RigOptions::for_sample_time(1e-3)).unwrap();
+        let rig = run_rig(&c, &mut delayed(&c, |_| false), options()).unwrap();
         assert!(rig.stopped.is_none());
         assert_eq!(bits(&rig.trace), bits(&lockstep.trace));
         let stats = rig.metrics.realtime.unwrap();
@@ -341,10 +350,7 @@ mod tests {
     fn a_late_reply_is_not_applied_and_the_fallback_is() {
         let c = config(0.2);
         for on_miss in [OnMiss::Hold, OnMiss::Zero] {
-            let options = RigOptions {
-                on_miss,
-                ..RigOptions::for_sample_time(1e-3)
-            };
+            let options = RigOptions { on_miss, ..options() };
             let rig = run_rig(
                 &c,
                 &mut delayed(&c, |k| k % 10 == 5 || k == 100 || k == 101),
@@ -383,7 +389,7 @@ mod tests {
         let c = config(1.0);
         let options = RigOptions {
             max_consecutive_misses: 5,
-            ..RigOptions::for_sample_time(1e-3)
+            ..options()
         };
         let rig = run_rig(&c, &mut delayed(&c, |k| k >= 50), options).unwrap();
         let stopped = rig.stopped.expect("stopped");

@@ -79,11 +79,24 @@ pub trait Transport {
     fn step_v2(&mut self, request: &StepRequestV2) -> Result<StepReplyV2, ClientError> {
         self.send_step_v2(request)?;
         let timeout = self.step_timeout();
-        self.receive_step_v2(Instant::now() + timeout)?
-            .ok_or_else(|| ClientError::Timeout {
-                what: format!("v2 step {}", request.seq),
-                timeout,
-            })
+        let sent = Instant::now();
+        self.receive_step_v2(sent + timeout)?.ok_or_else(|| {
+            let waited = sent.elapsed();
+            if waited < timeout {
+                // The query ended early without a reply: the transport lost the
+                // way to the server (e.g. the router went away).
+                ClientError::NoServer(format!(
+                    "v2 step {} ended without a reply after {waited:?} (before the {timeout:?} timeout): \
+                     the connection to the server or the router was lost",
+                    request.seq
+                ))
+            } else {
+                ClientError::Timeout {
+                    what: format!("v2 step {}", request.seq),
+                    timeout,
+                }
+            }
+        })
     }
 }
 

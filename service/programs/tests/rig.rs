@@ -30,12 +30,13 @@ fn rig_follows_lockstep_until_its_first_miss(target: Target) {
     let config = experiment(3.0);
     let lockstep = lockstep::run(&config, &mut lockstep::InProcess(config.controller().unwrap())).unwrap();
     let server = Server::start(&target, &["rig"], &[]);
-    let rig = lockstep::run_rig(
-        &config,
-        &mut link(&target, "rig", &config),
-        RigOptions::for_sample_time(1e-3),
-    )
-    .unwrap();
+    // Misses are counted, never a stop: this test is about the rows, and a loaded
+    // host may miss many in a row.
+    let options = RigOptions {
+        max_consecutive_misses: u64::MAX,
+        ..RigOptions::for_sample_time(1e-3)
+    };
+    let rig = lockstep::run_rig(&config, &mut link(&target, "rig", &config), options).unwrap();
     assert!(rig.stopped.is_none(), "{:?}", rig.stopped);
     assert_eq!(rig.trace.rows.len(), 3000);
     let first_miss = rig.trace.rows.iter().position(|r| !r.applied).unwrap_or(3000);
