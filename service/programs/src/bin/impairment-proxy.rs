@@ -7,6 +7,14 @@
 //! predecessor). The jitter draws come from `--seed`, one stream per connection and
 //! direction.
 //!
+//! Loss as TCP shows it to the application: TCP loses no bytes, but a lost segment
+//! holds everything behind it until the retransmission arrives. With
+//! `--stall-probability p --stall-ms X` each chunk is, with probability p, held X ms
+//! longer (a retransmission after a lost segment); the order is kept, so the chunks
+//! read behind it wait for it (head-of-line blocking). The stall draws come from
+//! their own stream of `--seed`, so that adding them leaves the jitter draws as
+//! they were.
+//!
 //! Threads only: an acceptor, and per connection a reader and a writer in each
 //! direction. It prints `impairment-proxy: listening on ADDR` on stdout once it
 //! accepts (so `--listen 127.0.0.1:0` can be used), a line per closed connection,
@@ -43,6 +51,27 @@ struct Args {
     /// Seed of the jitter draws.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Probability that a chunk is stalled, each chunk and direction (0 to 1; models a
+    /// lost segment that TCP retransmits).
+    #[arg(long, default_value_t = 0.0, value_parser = |s: &str| probability(s))]
+    stall_probability: f64,
+    /// How much longer a stalled chunk is held (ms, 0 to 60000), on top of
+    /// `--delay-ms` and the jitter.
+    #[arg(long, default_value_t = 0.0, value_parser = |s: &str| millis(s))]
+    stall_ms: f64,
+}
+
+/// A probability from 0 to 1.
+fn probability(text: &str) -> Result<f64, String> {
+    let value: f64 = text
+        .trim()
+        .parse()
+        .map_err(|_| format!("must be a probability, got {text:?}"))?;
+    if (0.0..=1.0).contains(&value) {
+        Ok(value)
+    } else {
+        Err(format!("must be from 0 to 1, got {value:?}"))
+    }
 }
 
 /// A number of milliseconds from 0 to 60000 (one minute).
@@ -65,6 +94,8 @@ struct Counts {
     chunks: AtomicU64,
     /// Sum of the time each chunk was held (read to written), ns.
     held_ns: AtomicU64,
+    /// Chunks that drew a stall.
+    stalls: AtomicU64,
 }
 
 /// Downstream (the accepting side) to upstream, and back.
@@ -72,11 +103,13 @@ static TO_UPSTREAM: Counts = Counts {
     bytes: AtomicU64::new(0),
     chunks: AtomicU64::new(0),
     held_ns: AtomicU64::new(0),
+    stalls: AtomicU64::new(0),
 };
 static TO_DOWNSTREAM: Counts = Counts {
     bytes: AtomicU64::new(0),
     chunks: AtomicU64::new(0),
     held_ns: AtomicU64::new(0),
+    stalls: AtomicU64::new(0),
 };
 static CONNECTIONS: AtomicU64 = AtomicU64::new(0);
 
@@ -85,8 +118,9 @@ impl Counts {
         let chunks = self.chunks.load(Ordering::Relaxed);
         let held = self.held_ns.load(Ordering::Relaxed) as f64 / chunks.max(1) as f64 / 1e6;
         format!(
-            "{name}: {} bytes in {chunks} chunks, mean hold {held:.3} ms",
-            self.bytes.load(Ordering::Relaxed)
+            "{name}: {} bytes in {chunks} chunks ({} stalled), mean hold {held:.3} ms",
+            self.bytes.load(Ordering::Relaxed),
+            self.stalls.load(Ordering::Relaxed)
         )
     }
 }
@@ -123,11 +157,24 @@ struct Impairment {
     delay: Duration,
     jitter_s: f64,
     rng: SplitMix64,
+    /// Probability that a chunk is stalled, and by how much.
+    stall_probability: f64,
+    stall: Duration,
+    /// The stall draws: a stream of their own, so that the jitter draws do not
+    /// depend on whether stalls are on.
+    stall_rng: SplitMix64,
 }
 
 impl Impairment {
-    fn next(&mut self) -> Duration {
-        self.delay + Duration::from_secs_f64(self.jitter_s * self.rng.unit())
+    /// A chunk's hold time and whether it drew a stall.
+    fn next(&mut self) -> (Duration, bool) {
+        let mut hold = self.delay + Duration::from_secs_f64(self.jitter_s * self.rng.unit());
+        // `unit` is in [0, 1]: `<` keeps p = 0 from ever stalling.
+        let stalled = self.stall_probability > 0.0 && self.stall_rng.unit() < self.stall_probability;
+        if stalled {
+            hold += self.stall;
+        }
+        (hold, stalled)
     }
 }
 
@@ -194,7 +241,11 @@ fn pipe(
                 Ok(n) => n,
             };
             let read_at = Instant::now();
-            let mut due = read_at + impairment.next();
+            let (hold, stalled) = impairment.next();
+            if stalled {
+                counts.stalls.fetch_add(1, Ordering::Relaxed);
+            }
+            let mut due = read_at + hold;
             if let Some(last) = last_due {
                 due = due.max(last);
             }
@@ -223,10 +274,16 @@ fn serve(downstream: TcpStream, args: &Args, index: u64) -> anyhow::Result<()> {
     for s in [&downstream, &upstream] {
         s.set_nodelay(true)?;
     }
-    let impairment = |direction: u64| Impairment {
-        delay: Duration::from_secs_f64(args.delay_ms / 1e3),
-        jitter_s: args.jitter_ms / 1e3,
-        rng: SplitMix64(args.seed ^ ((index << 1) | direction).wrapping_mul(0xD134_2543_DE82_EF95)),
+    let impairment = |direction: u64| {
+        let stream = ((index << 1) | direction).wrapping_mul(0xD134_2543_DE82_EF95);
+        Impairment {
+            delay: Duration::from_secs_f64(args.delay_ms / 1e3),
+            jitter_s: args.jitter_ms / 1e3,
+            rng: SplitMix64(args.seed ^ stream),
+            stall_probability: args.stall_probability,
+            stall: Duration::from_secs_f64(args.stall_ms / 1e3),
+            stall_rng: SplitMix64(args.seed ^ stream ^ 0x5157_A11E_D5EE_D5A1),
+        }
     };
     let up = pipe(
         downstream.try_clone()?,
@@ -250,11 +307,13 @@ fn run(args: Args) -> anyhow::Result<()> {
     })
     .map_err(|e| anyhow!("cannot install the signal handler: {e}"))?;
     println!(
-        "impairment-proxy: listening on {} -> {} (delay {} ms + jitter [0, {}] ms, seed {})",
+        "impairment-proxy: listening on {} -> {} (delay {} ms + jitter [0, {}] ms, stall {} ms with p {}, seed {})",
         listener.local_addr()?,
         args.upstream,
         args.delay_ms,
         args.jitter_ms,
+        args.stall_ms,
+        args.stall_probability,
         args.seed
     );
     std::io::stdout().flush()?;
@@ -290,25 +349,71 @@ fn main() -> ExitCode {
 mod tests {
     use super::*;
 
+    fn impairment(delay_ms: u64, jitter_s: f64, stall_probability: f64, stall_ms: u64) -> Impairment {
+        Impairment {
+            delay: Duration::from_millis(delay_ms),
+            jitter_s,
+            rng: SplitMix64(7),
+            stall_probability,
+            stall: Duration::from_millis(stall_ms),
+            stall_rng: SplitMix64(11),
+        }
+    }
+
     #[test]
     fn jitter_is_uniform_in_its_range_and_seeded() {
-        let mut a = Impairment {
-            delay: Duration::from_millis(2),
-            jitter_s: 0.004,
-            rng: SplitMix64(7),
-        };
-        let mut b = Impairment {
-            delay: Duration::from_millis(2),
-            jitter_s: 0.004,
-            rng: SplitMix64(7),
-        };
-        let draws: Vec<Duration> = (0..10_000).map(|_| a.next()).collect();
-        assert!(draws.iter().zip((0..).map(|_| b.next())).all(|(x, y)| *x == y));
+        let mut a = impairment(2, 0.004, 0.0, 0);
+        let mut b = impairment(2, 0.004, 0.0, 0);
+        let draws: Vec<Duration> = (0..10_000).map(|_| a.next().0).collect();
+        assert!(draws.iter().zip((0..).map(|_| b.next().0)).all(|(x, y)| *x == y));
         assert!(draws
             .iter()
             .all(|d| *d >= Duration::from_millis(2) && *d <= Duration::from_millis(6)));
         let mean = draws.iter().map(Duration::as_secs_f64).sum::<f64>() / draws.len() as f64;
         assert!((mean - 0.004).abs() < 1e-4, "{mean}");
+    }
+
+    #[test]
+    fn stalls_come_with_their_probability_add_their_time_and_leave_the_jitter_alone() {
+        let n = 200_000;
+        // No stalls at p = 0, whatever the stall time.
+        let mut never = impairment(1, 0.0, 0.0, 5);
+        assert!((0..n).all(|_| never.next() == (Duration::from_millis(1), false)));
+        // p = 1: every chunk is held the stall time longer.
+        let mut always = impairment(1, 0.0, 1.0, 5);
+        assert!((0..1000).all(|_| always.next() == (Duration::from_millis(6), true)));
+        // p = 0.01: about 1 % of the chunks, each exactly 5 ms longer than its jitter
+        // draw, which is the draw of the run without stalls (the streams are apart).
+        let mut plain = impairment(1, 0.002, 0.0, 0);
+        let mut lossy = impairment(1, 0.002, 0.01, 5);
+        let mut stalls = 0u32;
+        for _ in 0..n {
+            let (base, base_stalled) = plain.next();
+            let (hold, stalled) = lossy.next();
+            assert!(!base_stalled);
+            if stalled {
+                stalls += 1;
+                assert_eq!(hold, base + Duration::from_millis(5));
+            } else {
+                assert_eq!(hold, base);
+            }
+        }
+        // Binomial(200000, 0.01): mean 2000, sd 44.5; 5 sd either side.
+        assert!((1778..=2222).contains(&stalls), "{stalls}");
+        // Seeded: the same seeds draw the same stalls.
+        let mut a = impairment(0, 0.0, 0.3, 5);
+        let mut b = impairment(0, 0.0, 0.3, 5);
+        assert!((0..10_000).all(|_| a.next() == b.next()));
+    }
+
+    #[test]
+    fn probability_refuses_what_is_not_one() {
+        assert_eq!(probability("0.001"), Ok(0.001));
+        assert_eq!(probability("0"), Ok(0.0));
+        assert_eq!(probability("1"), Ok(1.0));
+        for bad in ["-0.1", "1.5", "NaN", "inf", "x", ""] {
+            assert!(probability(bad).is_err(), "{bad}");
+        }
     }
 
     #[test]

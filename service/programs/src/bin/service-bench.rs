@@ -67,6 +67,19 @@ struct Args {
     /// Only this transport; default both.
     #[arg(long, value_parser = ["zenoh", "iceoryx2"])]
     only: Option<String>,
+    /// The bare iceoryx2 echo server starts this many more threads, each with its
+    /// own node and an event listener it blocks on with the server's 50 ms tick,
+    /// as the protocol server's other threads do (v1 reset, v2 step, v2 reset: 3),
+    /// so that the two servers wake the scheduler alike (0 to 16). A diagnostic,
+    /// hidden from --help (BENCHMARKS.md, "iceoryx2 blocking back-to-back").
+    #[arg(long, hide = true, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=16))]
+    bare_idle_threads: u32,
+    /// Pause the iceoryx2 server of the path not being measured (SIGSTOP) with
+    /// blocking waits too, as `--busy-poll` always does: then only one server
+    /// thread is there for the scheduler to place beside the client. A diagnostic,
+    /// hidden from --help, as the one above.
+    #[arg(long, hide = true)]
+    pause_idle: bool,
     // --cpu, --rt-priority, --mlockall: the bench's, and given to its servers.
     #[command(flatten)]
     realtime: RealtimeArgs,
@@ -98,6 +111,9 @@ enum Cmd {
         transport: String,
         #[arg(long)]
         zenoh_lowlatency: bool,
+        /// iceoryx2: idle threads ticking beside the echo (`--bare-idle-threads`).
+        #[arg(long, hide = true, default_value_t = 0)]
+        idle_threads: u32,
     },
 }
 
@@ -171,7 +187,14 @@ impl RoundTrip for BareIox {
 }
 
 /// The bare echo server of `transport`, until stdin closes.
-fn echo_server(listen: &str, prefix: &str, busy_poll: bool, iceoryx2: bool, lowlatency: bool) {
+fn echo_server(
+    listen: &str,
+    prefix: &str,
+    busy_poll: bool,
+    iceoryx2: bool,
+    lowlatency: bool,
+    idle_threads: u32,
+) {
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let stop2 = stop.clone();
     std::thread::spawn(move || {
@@ -180,7 +203,16 @@ fn echo_server(listen: &str, prefix: &str, busy_poll: bool, iceoryx2: bool, lowl
         stop2.store(true, std::sync::atomic::Ordering::SeqCst);
     });
     if iceoryx2 {
+        let idle: Vec<_> = (0..idle_threads)
+            .map(|i| {
+                let (prefix, stop) = (prefix.to_owned(), stop.clone());
+                std::thread::spawn(move || idle_iceoryx2(&prefix, i, &stop))
+            })
+            .collect();
         echo_iceoryx2(prefix, busy_poll, &stop);
+        for t in idle {
+            let _ = t.join();
+        }
     } else {
         echo_zenoh(listen, lowlatency, &stop);
     }
@@ -203,6 +235,28 @@ fn echo_zenoh(listen: &str, lowlatency: bool, stop: &std::sync::atomic::AtomicBo
     println!("echo serving");
     while !stop.load(std::sync::atomic::Ordering::SeqCst) {
         std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// Like one of the protocol server's threads that are not measured (its reset
+/// threads, the step thread of the other protocol): its own node and an event
+/// listener nobody notifies, waited on with the 50 ms tick until `stop`.
+fn idle_iceoryx2(prefix: &str, index: u32, stop: &std::sync::atomic::AtomicBool) {
+    let iox = Iceoryx2Options {
+        prefix: Some(prefix.to_owned()),
+        busy_poll: false,
+    };
+    let node = iox.node("bench-echo-idle").unwrap();
+    let listener = node
+        .service_builder(&service_name(&format!("{ECHO}/idle{index}")).unwrap())
+        .event()
+        .open_or_create()
+        .unwrap()
+        .listener_builder()
+        .create()
+        .unwrap();
+    while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+        wait_events(&listener, Duration::from_millis(50)).unwrap();
     }
 }
 
@@ -368,6 +422,7 @@ fn main() {
         busy_poll,
         transport,
         zenoh_lowlatency,
+        idle_threads,
     }) = &args.command
     {
         echo_server(
@@ -376,6 +431,7 @@ fn main() {
             *busy_poll,
             transport == "iceoryx2",
             *zenoh_lowlatency,
+            *idle_threads,
         );
         return;
     }
@@ -418,7 +474,7 @@ fn main() {
             .collect();
         // Busy-polling servers must not spin at the same time: the one whose path
         // is not measured is paused. (zenoh servers do not spin.)
-        let pause_idle = args.busy_poll && transport == "iceoryx2";
+        let pause_idle = (args.busy_poll || args.pause_idle) && transport == "iceoryx2";
         let mut servers: Vec<(Child, bool)> = (0..paths.len())
             .map(|p| {
                 let endpoint = &endpoints[p];
@@ -439,6 +495,9 @@ fn main() {
                     c.args(args.realtime.to_args());
                     c.args(["echo-server", "--listen", endpoint, "--prefix", &prefix]);
                     c.args(["--transport", transport]);
+                    if args.bare_idle_threads > 0 {
+                        c.args(["--idle-threads", &args.bare_idle_threads.to_string()]);
+                    }
                     c.args(args.zenoh_lowlatency.then_some("--zenoh-lowlatency"));
                     c.args(args.busy_poll.then_some("--busy-poll"))
                         .stdin(Stdio::piped());
