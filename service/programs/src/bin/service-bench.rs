@@ -1,7 +1,8 @@
-//! `service-bench`: round trips of protocol v1 against `pendubot-adrc-service`,
-//! and of a bare ping-pong of the same payload sizes (32 bytes out, 56 back) over
-//! the same transports, same wait/notify scheme and same settings, in one run:
-//! paced at 1 kHz for `--duration` seconds and back-to-back, the two paths in
+//! `service-bench`: round trips of protocols v1 and v2 against
+//! `pendubot-adrc-service` (two instances of one server), and of a bare ping-pong
+//! of v1's payload sizes (32 bytes out, 56 back) over the same transports, same
+//! wait/notify scheme and same settings, in one run: paced at 1 kHz for
+//! `--duration` seconds and back-to-back, the three paths in
 //! alternating blocks of 1000 round trips so that both see the same load (with
 //! `--busy-poll` the iceoryx2 server of the idle path is paused with SIGSTOP, so
 //! that only one server spins at a time). `--pin` puts the servers on CPU 1 and the
@@ -129,6 +130,32 @@ impl RoundTrip for Protocol {
         let t = adrc::sample_instant(k, 1e-3);
         let theta1 = std::f64::consts::FRAC_PI_2 + 1e-4 * (t * 3.0).sin();
         self.0.step(k, t, theta1, 1e-4 * (t * 5.0).cos()).expect("step");
+    }
+}
+
+/// Protocol v2: each step carries the torque applied over the one before (here
+/// the last reply's, as a rig that applies every reply).
+struct ProtocolV2 {
+    client: ServiceClient,
+    applied: f64,
+}
+
+impl RoundTrip for ProtocolV2 {
+    fn round_trip(&mut self, k: u64) {
+        let t = adrc::sample_instant(k, 1e-3);
+        let theta1 = std::f64::consts::FRAC_PI_2 + 1e-4 * (t * 3.0).sin();
+        let reply = self
+            .client
+            .step_v2(k, t, theta1, 1e-4 * (t * 5.0).cos(), self.applied)
+            .expect("v2 step");
+        self.applied = reply.tau1;
+    }
+}
+
+impl Drop for ProtocolV2 {
+    /// Releases the session, so that the next mode's client starts one at once.
+    fn drop(&mut self) {
+        let _ = self.client.release_v2();
     }
 }
 
@@ -466,7 +493,9 @@ fn main() {
         .into_iter()
         .filter(|t| args.only.as_deref().is_none_or(|o| o == *t))
         .collect();
-    let paths = ["protocol v1", "bare ping-pong"];
+    // The v2 path is served by the same service as v1 (its second instance).
+    let paths = ["protocol v1", "bare ping-pong", "protocol v2"];
+    let server_of = |path: usize| if path == 2 { 0 } else { path };
     for &transport in &transports {
         let endpoints: Vec<String> = paths
             .iter()
@@ -475,12 +504,13 @@ fn main() {
         // Busy-polling servers must not spin at the same time: the one whose path
         // is not measured is paused. (zenoh servers do not spin.)
         let pause_idle = (args.busy_poll || args.pause_idle) && transport == "iceoryx2";
-        let mut servers: Vec<(Child, bool)> = (0..paths.len())
+        let mut servers: Vec<(Child, bool)> = (0..2)
             .map(|p| {
                 let endpoint = &endpoints[p];
                 let mut cmd = if p == 0 {
                     let mut c = Command::new(sibling("pendubot-adrc-service"));
-                    c.args(["--instance", "bench"]).args(args.realtime.to_args());
+                    c.args(["--instance", "bench", "--instance", "bench2"])
+                        .args(args.realtime.to_args());
                     if transport == "zenoh" {
                         c.args(["--transport", "zenoh", "--listen", endpoint]);
                         c.args(args.zenoh_lowlatency.then_some("--zenoh-lowlatency"));
@@ -524,7 +554,22 @@ fn main() {
                         ("zenoh", 0) => protocol(Box::new(
                             ZenohTransport::connect(&zopt(&endpoints[0]), "bench", timeout).unwrap(),
                         )),
+                        ("zenoh", 2) => protocol_v2(Box::new(
+                            ZenohTransport::connect(&zopt(&endpoints[0]), "bench2", timeout).unwrap(),
+                        )),
                         ("zenoh", _) => Box::new(bare_zenoh(&zopt(&endpoints[1]), timeout)),
+                        (_, 2) => {
+                            if pause_idle {
+                                signal(&servers[0].0, libc::SIGCONT);
+                            }
+                            let link = protocol_v2(Box::new(
+                                Iceoryx2Transport::connect(&iopt, "bench2", timeout).unwrap(),
+                            ));
+                            if pause_idle {
+                                signal(&servers[0].0, libc::SIGSTOP);
+                            }
+                            link
+                        }
                         (_, 0) => {
                             if pause_idle {
                                 signal(&servers[0].0, libc::SIGCONT);
@@ -542,7 +587,8 @@ fn main() {
                 })
                 .collect();
             let mut active: Option<usize> = None;
-            let mut activate = |i: usize| {
+            let mut activate = |path: usize| {
+                let i = server_of(path);
                 if pause_idle && active != Some(i) {
                     if let Some(a) = active {
                         signal(&servers[a].0, libc::SIGSTOP);
@@ -587,18 +633,23 @@ fn main() {
         }
     }
     println!();
-    println!("| transport | mode | protocol / bare, p50 | protocol / bare, p99 | protocol / bare, mean |");
-    println!("|---|---|---:|---:|---:|");
+    println!("| transport | mode | ratio | p50 | p99 | mean |");
+    println!("|---|---|---|---:|---:|---:|");
     for &transport in &transports {
         for (mode, _, _) in modes {
-            let p = results[&(transport, mode, "protocol v1")];
-            let b = results[&(transport, mode, "bare ping-pong")];
-            println!(
-                "| {transport} | {mode} | {:.2} | {:.2} | {:.2} |",
-                p.p50_us / b.p50_us,
-                p.p99_us / b.p99_us,
-                p.mean_us / b.mean_us
-            );
+            for (a, b) in [
+                ("protocol v1", "bare ping-pong"),
+                ("protocol v2", "bare ping-pong"),
+                ("protocol v2", "protocol v1"),
+            ] {
+                let (p, q) = (results[&(transport, mode, a)], results[&(transport, mode, b)]);
+                println!(
+                    "| {transport} | {mode} | {a} / {b} | {:.2} | {:.2} | {:.2} |",
+                    p.p50_us / q.p50_us,
+                    p.p99_us / q.p99_us,
+                    p.mean_us / q.mean_us
+                );
+            }
         }
     }
     // SAFETY: every process of this prefix has ended.
@@ -609,6 +660,12 @@ fn protocol(t: Box<dyn Transport + Send>) -> Box<dyn RoundTrip> {
     let mut c = ServiceClient::new(t);
     c.reset(&ResetParameters::default()).unwrap();
     Box::new(Protocol(c))
+}
+
+fn protocol_v2(t: Box<dyn Transport + Send>) -> Box<dyn RoundTrip> {
+    let mut client = ServiceClient::new(t);
+    client.reset_v2(&ResetParameters::default()).unwrap();
+    Box::new(ProtocolV2 { client, applied: 0.0 })
 }
 
 fn bare_zenoh(options: &ZenohOptions, timeout: Duration) -> BareZenoh {
