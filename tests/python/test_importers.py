@@ -174,7 +174,7 @@ def test_the_master_is_a_jacobi_master_to_the_bit(master, runs):
 def test_the_jacobi_run_is_not_the_lockstep_but_tracks_as_well(master, runs, lockstep):
     rows, _ = runs(master)
     trace = read_trace(lockstep)
-    assert trace.shape == (STEPS, 10)
+    assert trace.shape == (STEPS, 11)  # the columns of trace.csv, `applied` last
     # The plant's state at t_k+1 against the lockstep's: the extra sample of delay
     # on tau1 makes them differ, and only a little (the two FMUs stay connected).
     dtheta2 = np.abs(rows[:-1, THETA2] - trace[1:, 1 + THETA2])
