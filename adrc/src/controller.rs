@@ -359,7 +359,8 @@ impl Controller {
     /// longer at the sample it was prepared at.
     #[inline]
     pub fn commit(&mut self, pending: &PendingSample) -> Result<Sample, StepError> {
-        self.commit_with_torque(pending, pending.sample.tau1)
+        // τ_k was checked finite when it was computed.
+        self.advance(pending, pending.sample.tau1)
     }
 
     /// As [`Self::commit`], but the ESO is advanced with `applied_tau1`, the
@@ -375,6 +376,14 @@ impl Controller {
         if !applied_tau1.is_finite() {
             return Err(StepError::NonFiniteAppliedTorque { value: applied_tau1 });
         }
+        self.advance(pending, applied_tau1)
+    }
+
+    /// Both observers advanced from the prepared sample with the finite torque
+    /// `tau1`, if the controller is still at that sample and the new state is
+    /// finite; otherwise nothing changes.
+    #[inline]
+    fn advance(&mut self, pending: &PendingSample, tau1: f64) -> Result<Sample, StepError> {
         if pending.index != self.state.sample {
             return Err(StepError::StaleSample {
                 prepared: pending.index,
@@ -390,12 +399,12 @@ impl Controller {
             None => (
                 self.luenberger
                     .advanced(&self.state.luenberger, sample.tracking_error, e_f2, h),
-                self.eso.advanced(&self.state.eso, e_f2, applied_tau1, h),
+                self.eso.advanced(&self.state.eso, e_f2, tau1, h),
             ),
             Some(zoh) => {
                 let (mut luenberger, mut eso) = (self.state.luenberger, self.state.eso);
                 zoh.0.advance(&mut luenberger, [sample.tracking_error, e_f2]);
-                zoh.1.advance(&mut eso, [e_f2, applied_tau1]);
+                zoh.1.advance(&mut eso, [e_f2, tau1]);
                 (luenberger, eso)
             }
         };
