@@ -65,6 +65,15 @@ pub fn print_summary(dir: &Path, result: &RunOutput, with_plots: bool, link_repo
     .into_iter()
     .map(|(k, v)| (k.to_owned(), v))
     .chain(link_report.iter().cloned())
+    .chain(m.realtime.map(|r| {
+        (
+            "deadline misses".to_owned(),
+            format!(
+                "{} of {} ({} in a row at most; {} samples of fallback torque)",
+                r.deadline_misses, m.steps, r.max_consecutive_misses, r.fallback_steps
+            ),
+        )
+    }))
     .collect();
     let width = rows.iter().map(|(k, _)| k.chars().count()).max().unwrap_or(0);
     let mut files = vec!["trace.csv", "metrics.json"];

@@ -32,12 +32,11 @@ pub struct ServiceLink {
     /// The τ1 of the last reply: the torque applied over the sample before, in
     /// lockstep (which applies every reply).
     last_tau1: f64,
+    /// `--realtime`: replies after their period (a rig's misses are
+    /// `lockstep::run_rig`'s to count: it decides what is applied).
     deadline_misses: u64,
     consecutive_misses: u64,
     max_consecutive_misses: u64,
-    steps: u64,
-    /// Whether it runs as a rig (the report says so).
-    rig: bool,
 }
 
 impl ServiceLink {
@@ -74,8 +73,6 @@ impl ServiceLink {
             deadline_misses: 0,
             consecutive_misses: 0,
             max_consecutive_misses: 0,
-            steps: 0,
-            rig: false,
         })
     }
 
@@ -89,7 +86,6 @@ impl ServiceLink {
     }
 
     fn count(&mut self, missed: bool) {
-        self.steps += 1;
         if missed {
             self.deadline_misses += 1;
             self.consecutive_misses += 1;
@@ -116,20 +112,17 @@ impl ControllerLink for ServiceLink {
     }
 
     fn realtime_stats(&self) -> Option<RealtimeStats> {
-        self.pacing.realtime.then(|| self.stats(0))
+        self.pacing.realtime.then(|| self.stats())
     }
 }
 
 impl RigLink for ServiceLink {
     fn send(&mut self, k: u64, t: f64, m: Measurement, applied_previous: f64) -> Result<(), LinkError> {
-        self.rig = true;
         Ok(self.client.send_v2(k, t, m.theta1, m.theta2, applied_previous)?)
     }
 
     fn receive_by(&mut self, k: u64, deadline: Instant) -> Result<Option<Sample>, LinkError> {
-        let reply = self.client.receive_v2(k, deadline)?;
-        self.count(reply.is_none());
-        Ok(reply.map(|r| r.sample()))
+        Ok(self.client.receive_v2(k, deadline)?.map(|r| r.sample()))
     }
 
     fn report(&self) -> Vec<(String, String)> {
@@ -148,22 +141,24 @@ impl Drop for ServiceLink {
 }
 
 impl ServiceLink {
-    /// The round trips and deadlines, with `fallback_steps`.
-    fn stats(&self, fallback_steps: u64) -> RealtimeStats {
+    /// `--realtime`'s deadlines and the round trips (a paced run waits: no
+    /// fallback).
+    fn stats(&self) -> RealtimeStats {
         let s = self.client.round_trips().summary();
         RealtimeStats {
             deadline_misses: self.deadline_misses,
             max_consecutive_misses: self.max_consecutive_misses,
-            fallback_steps,
+            fallback_steps: 0,
             rtt_p50_us: s.p50_us,
             rtt_p99_us: s.p99_us,
             rtt_max_us: s.max_us,
         }
     }
 
+    /// The round trips for the summary (the deadlines are metrics.json's).
     fn rows(&self) -> Vec<(String, String)> {
         let s = self.client.round_trips().summary();
-        let mut rows = vec![
+        vec![
             (format!("{} round trips", self.transport), s.count.to_string()),
             (
                 "round trip p50 / p99".to_owned(),
@@ -173,24 +168,6 @@ impl ServiceLink {
                 "round trip p99.9 / max".to_owned(),
                 format!("{:.1} us / {:.1} us", s.p999_us, s.max_us),
             ),
-        ];
-        if self.rig {
-            rows.push((
-                "deadline misses".to_owned(),
-                format!(
-                    "{} of {} (reply after its deadline, not applied; {} in a row at most)",
-                    self.deadline_misses, self.steps, self.max_consecutive_misses
-                ),
-            ));
-        } else if self.pacing.realtime {
-            rows.push((
-                "deadline misses".to_owned(),
-                format!(
-                    "{} of {} (reply after its {} s period)",
-                    self.deadline_misses, self.steps, self.sample_time
-                ),
-            ));
-        }
-        rows
+        ]
     }
 }
