@@ -126,11 +126,23 @@ impl ServiceClient {
     /// Starts a session with `params`; returns the server's message.
     pub fn reset(&mut self, params: &ResetParameters) -> Result<String, ClientError> {
         let reply = self.transport.reset(&params.encode())?;
-        if reply.status != Status::Ok.code() {
+        self.started("reset", params, reply.status, reply.message)
+    }
+
+    /// After a reset's reply: a refusal is an error; a new session starts its
+    /// sample time and round trips afresh. The server's message.
+    fn started(
+        &mut self,
+        what: &str,
+        params: &ResetParameters,
+        status: u64,
+        message: String,
+    ) -> Result<String, ClientError> {
+        if status != Status::Ok.code() {
             return Err(ClientError::Refused {
-                what: "reset".into(),
-                code: reply.status,
-                message: reply.message,
+                what: what.into(),
+                code: status,
+                message,
             });
         }
         self.sample_time = params
@@ -138,7 +150,7 @@ impl ServiceClient {
             .as_ref()
             .map_or(self.sample_time, |c| c.sample_time);
         self.round_trips = RoundTrips::with_capacity(60_000);
-        Ok(reply.message)
+        Ok(message)
     }
 
     /// Starts a v2 session with `params` (which may carry `session` or
@@ -146,20 +158,9 @@ impl ServiceClient {
     /// steps.
     pub fn reset_v2(&mut self, params: &ResetParameters) -> Result<String, ClientError> {
         let reply = self.transport.reset_v2(&params.encode())?;
-        if reply.status != Status::Ok.code() {
-            return Err(ClientError::Refused {
-                what: "v2 reset".into(),
-                code: reply.status,
-                message: reply.message,
-            });
-        }
+        let message = self.started("v2 reset", params, reply.status, reply.message)?;
         self.session = reply.session;
-        self.sample_time = params
-            .controller
-            .as_ref()
-            .map_or(self.sample_time, |c| c.sample_time);
-        self.round_trips = RoundTrips::with_capacity(60_000);
-        Ok(reply.message)
+        Ok(message)
     }
 
     /// Ends the v2 session (`release: true`), so that the instance is free for

@@ -158,7 +158,6 @@ impl Instance {
         built
             .map(|controller| PreparedReset {
                 controller,
-                protocol,
                 session,
                 takeover,
                 release,
@@ -487,21 +486,12 @@ fn advance_v2(
 #[derive(Debug)]
 pub struct PreparedReset {
     controller: Controller,
-    /// The protocol whose key the reset came on.
-    protocol: Protocol,
     /// v2: the session id the reset carries.
     session: Option<u64>,
     /// v2: `takeover: true`.
     takeover: bool,
     /// v2: `release: true`.
     release: bool,
-}
-
-impl PreparedReset {
-    /// The protocol whose key the reset came on.
-    pub fn protocol(&self) -> Protocol {
-        self.protocol
-    }
 }
 
 /// The longest a server waits for the controller of a reset to be built; a

@@ -459,17 +459,17 @@ pub mod names {
 
     /// `pendubot/adrc/v1/<instance>/step`.
     pub fn step(instance: &str) -> String {
-        format!("{PREFIX}/{instance}/step")
+        super::Protocol::V1.step(instance)
     }
 
     /// `pendubot/adrc/v1/<instance>/reset`.
     pub fn reset(instance: &str) -> String {
-        format!("{PREFIX}/{instance}/reset")
+        super::Protocol::V1.reset(instance)
     }
 
     /// `pendubot/adrc/v1/<instance>/alive` (zenoh liveliness token).
     pub fn alive(instance: &str) -> String {
-        format!("{PREFIX}/{instance}/alive")
+        super::Protocol::V1.alive(instance)
     }
 
     /// The longest instance name (characters).

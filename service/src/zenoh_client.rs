@@ -22,6 +22,7 @@ pub struct ZenohTransport {
     reset_v2: Querier<'static>,
     step_key: String,
     reset_key: String,
+    instance: String,
     /// The replies of the v2 step sent last, until the next is sent.
     pending_v2: Option<FifoChannelHandler<Reply>>,
     timeout: Duration,
@@ -82,6 +83,7 @@ impl ZenohTransport {
             reset_v2: querier(&Protocol::V2.reset(instance))?,
             step_key: names::step(instance),
             reset_key: names::reset(instance),
+            instance: instance.to_owned(),
             pending_v2: None,
             _session: session,
             timeout,
@@ -172,7 +174,7 @@ impl Transport for ZenohTransport {
     }
 
     fn reset_v2(&mut self, payload: &[u8]) -> Result<ResetReplyV2, ClientError> {
-        let key = Protocol::V2.reset(self.instance_of_step_key());
+        let key = Protocol::V2.reset(&self.instance);
         let bytes = self.ask_on(&self.reset_v2, &key, payload.to_vec())?;
         ResetReplyV2::decode(&bytes).ok_or_else(|| ClientError::BadReply {
             what: key,
@@ -214,7 +216,7 @@ impl Transport for ZenohTransport {
             return Ok(None);
         };
         self.pending_v2 = None;
-        let key = Protocol::V2.step(self.instance_of_step_key());
+        let key = Protocol::V2.step(&self.instance);
         let bytes = reply_bytes(reply, &key)?;
         StepReplyV2::decode(&bytes)
             .map(Some)
@@ -226,16 +228,5 @@ impl Transport for ZenohTransport {
 
     fn step_timeout(&self) -> Duration {
         self.timeout
-    }
-}
-
-impl ZenohTransport {
-    /// The instance name, from the v1 step key `pendubot/adrc/v1/<instance>/step`.
-    fn instance_of_step_key(&self) -> &str {
-        self.step_key
-            .strip_prefix(names::PREFIX)
-            .and_then(|rest| rest.strip_prefix('/'))
-            .and_then(|rest| rest.strip_suffix("/step"))
-            .unwrap_or("?")
     }
 }
