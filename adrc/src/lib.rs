@@ -14,7 +14,8 @@
 //! - [`controller`]: the sampled controller that ties them together;
 //! - [`interface`]: the controller's parameters and signals, declared once;
 //! - [`discrete`]: the exact zero-order-hold discretisation offered as an option;
-//! - [`stability`]: the spectral radius of a discretised observer, bounded in work.
+//! - [`stability`]: the spectral radius of a discretised observer, bounded in work;
+//! - [`linear`]: the controller as a linear system, to close around a linear plant model.
 //!
 //! ```
 //! use adrc::{Controller, ControllerConfig, Measurement, Schedule};
@@ -33,6 +34,7 @@ pub mod cra;
 pub mod discrete;
 pub mod finite;
 pub mod interface;
+pub mod linear;
 pub mod linearization;
 pub mod observer;
 pub mod params;
@@ -45,6 +47,7 @@ pub use controller::{
     PendingSample, Sample,
 };
 pub use cra::CraPolynomial;
+pub use linear::LinearRealisation;
 pub use linearization::Linearization;
 pub use observer::{Eso, EsoTuning, Luenberger, LuenbergerTuning, MAX_ESO_ORDER};
 pub use params::{Betas, PhysicalParams};
