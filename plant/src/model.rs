@@ -2,7 +2,7 @@
 //! joint friction.
 
 use adrc::{Betas, PhysicalParams};
-use nalgebra::{Matrix2, Vector2};
+use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
 use serde::{Deserialize, Serialize};
 
 /// The plant's continuous state [θ1, θ2, θ̇1, θ̇2] (rad, rad/s).
@@ -149,5 +149,55 @@ impl Pendubot {
         let a1 = (m22 * r1 - m12 * r2) / det;
         let a2 = (m11 * r2 - m12 * r1) / det;
         [w1, w2, a1, a2]
+    }
+
+    /// The tangent linearisation of ẋ = f(x, τ1) at `x` and `tau1`: ∂f/∂x and
+    /// ∂f/∂τ1, for x = [θ1, θ2, θ̇1, θ̇2]. Central differences of
+    /// [`Self::derivative`] with a step far below the Coulomb smoothing rate, so that
+    /// a Coulomb term appears with its slope at zero rate, coulomb_i/coulomb_velocity
+    /// (its exact derivative there to within 1e-6 relative).
+    pub fn jacobian(&self, x: &State, tau1: f64) -> (Matrix4<f64>, Vector4<f64>) {
+        let step = 1e-4 * self.friction.coulomb_velocity.min(1.0);
+        let mut a = Matrix4::zeros();
+        for j in 0..4 {
+            let (mut up, mut down) = (*x, *x);
+            up[j] += step;
+            down[j] -= step;
+            let (fu, fd) = (self.derivative(&up, tau1, 0.0), self.derivative(&down, tau1, 0.0));
+            for i in 0..4 {
+                a[(i, j)] = (fu[i] - fd[i]) / (2.0 * step);
+            }
+        }
+        // f is affine in τ1: a unit difference is exact.
+        let (f1, f0) = (self.derivative(x, tau1 + 1.0, 0.0), self.derivative(x, tau1, 0.0));
+        let b = Vector4::from_fn(|i, _| f1[i] - f0[i]);
+        (a, b)
+    }
+
+    /// The tangent linearisation of link 1's motion with joint 2 locked at `x`'s
+    /// θ2 (as a static friction larger than the torque on joint 2 holds it): the
+    /// two links turn as one body, M11(θ2) θ̈1 = τ1 − G1(θ1, θ2) − τ_f,1(θ̇1).
+    /// ∂f/∂x and ∂f/∂τ1 for x = [θ1, θ̇1], by central differences as in
+    /// [`Self::jacobian`].
+    pub fn locked_jacobian(&self, x: &State, tau1: f64) -> (Matrix2<f64>, Vector2<f64>) {
+        let m11 = self.mass_matrix(x[1])[(0, 0)];
+        let accel = |theta1: f64, rate1: f64| {
+            let friction = self.friction.torque([rate1, 0.0])[0];
+            (tau1 - self.gravity(theta1, x[1])[0] - friction) / m11
+        };
+        let step = 1e-4 * self.friction.coulomb_velocity.min(1.0);
+        let d_theta = (accel(x[0] + step, x[2]) - accel(x[0] - step, x[2])) / (2.0 * step);
+        let d_rate = (accel(x[0], x[2] + step) - accel(x[0], x[2] - step)) / (2.0 * step);
+        (
+            Matrix2::new(0.0, 1.0, d_theta, d_rate),
+            Vector2::new(0.0, 1.0 / m11),
+        )
+    }
+
+    /// A rest configuration of the Pendubot with link 2 upright: θ1 = π/2 + s,
+    /// θ2 = −s, at rest, and the torque τ1 that holds it there (G1).
+    pub fn upright_rest(&self, s: f64) -> (State, f64) {
+        let x = [std::f64::consts::FRAC_PI_2 + s, -s, 0.0, 0.0];
+        (x, self.gravity(x[0], x[1])[0])
     }
 }

@@ -121,3 +121,61 @@ fn upright_equilibrium_is_an_equilibrium() {
         assert_relative_eq!(v, 0.0, epsilon = 1e-14);
     }
 }
+
+/// The tangent linearisation at upright without friction is the controller's (4)
+/// (reordered: the plant's state is [θ1, θ2, θ̇1, θ̇2]); viscous friction on joint
+/// 2 adds −M⁻¹[0, b]ᵀ to the θ̇2 column; a locked joint 2 leaves link 1 with the
+/// inertia M11 and the gravity stiffness of both links.
+#[test]
+fn jacobians_are_the_tangent_linearisations() {
+    let params = PhysicalParams::default();
+    let lin = adrc::Linearization::new(&params).unwrap();
+    let free = Pendubot::new(&params, Friction::default());
+    let (x, tau) = free.upright_rest(0.0);
+    assert!(tau.abs() < 1e-12, "no torque holds the upright rest: {tau}");
+    let (a, b) = free.jacobian(&x, tau);
+    // plant index of x_δ's: θ_δ1 → 0, θ̇_δ1 → 2, θ_δ2 → 1, θ̇_δ2 → 3.
+    let map = [0, 2, 1, 3];
+    for i in 0..4 {
+        assert!((b[map[i]] - lin.b[i]).abs() < 1e-9, "b[{i}]");
+        for j in 0..4 {
+            assert!((a[(map[i], map[j])] - lin.a[(i, j)]).abs() < 1e-6, "A[{i},{j}]");
+        }
+    }
+
+    let viscous = 0.02;
+    let damped = Pendubot::new(
+        &params,
+        Friction {
+            viscous: [0.0, viscous],
+            ..Friction::default()
+        },
+    );
+    let (ad, _) = damped.jacobian(&x, tau);
+    let m_inv = free.mass_matrix(0.0).try_inverse().unwrap();
+    assert!((ad[(2, 3)] - (a[(2, 3)] - m_inv[(0, 1)] * viscous)).abs() < 1e-7);
+    assert!((ad[(3, 3)] - (a[(3, 3)] - m_inv[(1, 1)] * viscous)).abs() < 1e-7);
+
+    // A Coulomb term enters with its slope at zero rate, c / v.
+    let coulomb = Pendubot::new(
+        &params,
+        Friction {
+            coulomb: [0.0, 0.01],
+            coulomb_velocity: 0.01,
+            ..Friction::default()
+        },
+    );
+    let (ac, _) = coulomb.jacobian(&x, tau);
+    assert!(
+        (ac[(3, 3)] - (a[(3, 3)] - m_inv[(1, 1)] * 1.0)).abs() < 1e-6,
+        "{}",
+        ac[(3, 3)]
+    );
+
+    let (al, bl) = free.locked_jacobian(&x, tau);
+    let betas = params.betas();
+    let m11 = betas.b1 + betas.b2 + 2.0 * betas.b3;
+    assert!((bl[1] - 1.0 / m11).abs() < 1e-12);
+    assert!((al[(1, 0)] - (betas.b4 + betas.b5) * params.g / m11).abs() < 1e-6);
+    assert_eq!((al[(0, 1)], al[(1, 1)]), (1.0, 0.0));
+}
