@@ -3,6 +3,7 @@
 //! `metrics.json` and plots.
 
 mod config;
+mod friction_analysis;
 mod link;
 mod output;
 mod plots;
@@ -35,6 +36,9 @@ enum Command {
     /// The robustness benchmark (RealAIGym's six families) of the ADRC and the
     /// baselines: runs.csv, scores.json and figures.
     Robustness(robustness::RobustnessArgs),
+    /// Why friction on joint 2 loses the Pendubot: the eigenvalues of the
+    /// controller closed around the linearised plant with friction, and a figure.
+    FrictionAnalysis(friction_analysis::FrictionArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -68,6 +72,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(args) => run(&args),
         Command::Robustness(args) => robustness::main(&args),
+        Command::FrictionAnalysis(args) => friction_analysis::main(&args),
         Command::Config => {
             print!("{}", config::defaults_toml());
             Ok(())

@@ -75,7 +75,7 @@ pub struct Case {
     pub nominal: f64,
 }
 
-fn linspace(a: f64, b: f64, n: usize) -> Vec<f64> {
+pub fn linspace(a: f64, b: f64, n: usize) -> Vec<f64> {
     if n == 1 {
         return vec![a];
     }

@@ -1,0 +1,471 @@
+//! `pendubot friction-analysis`: why friction on joint 2 loses the Pendubot.
+//!
+//! The controller of the configuration (its observers (28) and law (38), as
+//! [`adrc::LinearRealisation`]) closed around the tangent linearisation of the
+//! plant with joint-2 friction ([`plant::Pendubot::jacobian`]) at the rest
+//! configurations the schedule passes through (link 2 upright, θ_δ1 = s,
+//! θ_δ2 = −s), and around the plant with joint 2 locked (a static friction that
+//! holds it). docs/FRICTION.md reads the results.
+
+use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+
+use adrc::stability::{eigenvalues, spectral_abscissa};
+use adrc::LinearRealisation;
+use anyhow::Context;
+use nalgebra::{Complex, DMatrix, RowVector4};
+use plant::{Friction, Pendubot};
+use plotters::prelude::*;
+use serde_json::{json, Value};
+
+use crate::robustness::{self, MODEL_ROWS};
+
+/// `pendubot friction-analysis`.
+#[derive(Debug, clap::Args)]
+pub struct FrictionArgs {
+    /// TOML file as for `pendubot run --config`: its controller and its plant's
+    /// parameters and Coulomb smoothing are analysed (default: the configuration of
+    /// every run of `pendubot robustness`).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Directory for friction_eigenvalues.png.
+    #[arg(long, default_value = "out/friction")]
+    pub out: PathBuf,
+    /// Print the results as JSON on stdout instead of the tables.
+    #[arg(long)]
+    pub json: bool,
+    /// Skip the figure.
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+/// The rest configurations of the tables and the figure (θ_δ1, rad): upright,
+/// halfway, the schedule's rests at ±π/5, and 0.8 rad, which the big move
+/// overshoots to.
+const TILTS: [f64; 4] = [0.0, 0.3, PI / 5.0, 0.8];
+
+/// Where the bisection for the critical coefficient searches (N·m·s/rad).
+const VISCOUS_SEARCH_MAX: f64 = 1.0;
+
+/// The analysis of one configuration.
+struct Analysis {
+    controller: LinearRealisation,
+    /// The plant's physical parameters.
+    params: adrc::PhysicalParams,
+    /// The Coulomb smoothing rate of the plant (rad/s).
+    coulomb_velocity: f64,
+    /// c_f1 of (6).
+    flat_theta1: f64,
+    /// gβ5/β2 of (12).
+    flat_ddot: f64,
+    /// 1/Γ: the ESO's input gain.
+    eso_input_gain: f64,
+}
+
+impl Analysis {
+    fn plant(&self, viscous2: f64) -> Pendubot {
+        Pendubot::new(
+            &self.params,
+            Friction {
+                viscous: [0.0, viscous2],
+                coulomb: [0.0; 2],
+                coulomb_velocity: self.coulomb_velocity,
+            },
+        )
+    }
+
+    /// The tangent linearisation at the rest configuration `s` with joint-2
+    /// viscous friction `viscous2`, as (A, b) for x = [θ1, θ2, θ̇1, θ̇2].
+    fn tangent(&self, viscous2: f64, s: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+        let plant = self.plant(viscous2);
+        let (x, tau) = plant.upright_rest(s);
+        let (a, b) = plant.jacobian(&x, tau);
+        (
+            DMatrix::from_iterator(4, 4, a.iter().copied()),
+            DMatrix::from_iterator(4, 1, b.iter().copied()),
+        )
+    }
+
+    /// max Re λ of the closed loop at `s`.
+    fn abscissa(&self, viscous2: f64, s: f64) -> f64 {
+        let (a, b) = self.tangent(viscous2, s);
+        // The controller reads both angles.
+        let c = DMatrix::from_row_slice(2, 4, &[1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0]);
+        spectral_abscissa(&self.controller.close(&a, &b, &c)).unwrap_or(f64::NAN)
+    }
+
+    /// max Re λ with joint 2 locked at `s`.
+    fn abscissa_locked(&self, s: f64) -> f64 {
+        let plant = self.plant(0.0);
+        let (x, tau) = plant.upright_rest(s);
+        let (a, b) = plant.locked_jacobian(&x, tau);
+        let a = DMatrix::from_iterator(2, 2, a.iter().copied());
+        let b = DMatrix::from_iterator(2, 1, b.iter().copied());
+        // θ_δ2 does not move: its row is zero.
+        let c = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 0.0]);
+        spectral_abscissa(&self.controller.close(&a, &b, &c)).unwrap_or(f64::NAN)
+    }
+
+    /// The joint-2 viscous coefficient at which the closed loop at `s` loses
+    /// stability (bisection to 1e-9; 0 if it is unstable without friction, none if
+    /// stable up to [`VISCOUS_SEARCH_MAX`]).
+    fn critical_viscous(&self, s: f64) -> Option<f64> {
+        let stable = |v: f64| self.abscissa(v, s) < 0.0;
+        if !stable(0.0) {
+            return Some(0.0);
+        }
+        if stable(VISCOUS_SEARCH_MAX) {
+            return None;
+        }
+        let (mut lo, mut hi) = (0.0, VISCOUS_SEARCH_MAX);
+        while hi - lo > 1e-9 {
+            let mid = 0.5 * (lo + hi);
+            if stable(mid) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Some(0.5 * (lo + hi))
+    }
+
+    /// The zeros of τ1 → f (f = c_f1 θ_δ1 + θ_δ2 of (6)) at upright with
+    /// joint-2 viscous friction `viscous2`, and the plant's poles there. The zeros
+    /// are the roots of c (sI − A)⁻¹ b · det(sI − A) = det(sI − A + b c) −
+    /// det(sI − A); without friction there are none (f is flat, f⁽⁴⁾ = τ1/Γ + …).
+    fn flat_output_zeros(&self, viscous2: f64) -> (Vec<Complex<f64>>, Vec<Complex<f64>>) {
+        let (a, b) = self.tangent(viscous2, 0.0);
+        let c = DMatrix::from_row_slice(1, 4, &[self.flat_theta1, 1.0, 0.0, 0.0]);
+        let closed = characteristic_polynomial(&(&a - &b * &c));
+        let open = characteristic_polynomial(&a);
+        let scale = closed.iter().chain(&open).fold(0.0f64, |m, v| m.max(v.abs()));
+        let mut numerator: Vec<f64> = closed.iter().zip(&open).map(|(p, q)| p - q).collect();
+        while numerator.last().is_some_and(|v| v.abs() <= 1e-12 * scale) {
+            numerator.pop();
+        }
+        let zeros = roots(&numerator);
+        (zeros, eigenvalues(&a).unwrap_or_default())
+    }
+
+    /// The gains from τ1 to d²e_f2/dt², e_f2 = (gβ5/β2)(θ_δ1 + θ_δ2) the ESO's
+    /// output (27), with joint 2 free and locked, at upright.
+    fn eso_chain_gains(&self) -> (f64, f64) {
+        let plant = self.plant(0.0);
+        let m = plant.mass_matrix(0.0);
+        let m_inv = m.try_inverse().expect("M(q) of a Pendubot is invertible");
+        (
+            self.flat_ddot * (m_inv[(0, 0)] + m_inv[(1, 0)]),
+            self.flat_ddot / m[(0, 0)],
+        )
+    }
+
+    /// The gains of τ1 in f⁽³⁾ and f⁽⁴⁾ at upright with joint-2 friction
+    /// `viscous2`: the first is zero without friction (relative degree 4).
+    fn flat_output_input_gains(&self, viscous2: f64) -> (f64, f64) {
+        let plant = self.plant(viscous2);
+        let (x, tau) = plant.upright_rest(0.0);
+        let (a, b) = plant.jacobian(&x, tau);
+        let row = RowVector4::new(self.flat_theta1, 1.0, 0.0, 0.0);
+        ((row * a * a * b)[0], (row * a * a * a * b)[0])
+    }
+}
+
+/// c_0..c_n of det(sI − A), c_n = 1 (Faddeev–LeVerrier).
+fn characteristic_polynomial(a: &DMatrix<f64>) -> Vec<f64> {
+    let n = a.nrows();
+    let mut c = vec![0.0; n + 1];
+    c[n] = 1.0;
+    let mut m = DMatrix::<f64>::zeros(n, n);
+    for k in 1..=n {
+        m = a * &m + DMatrix::identity(n, n) * c[n + 1 - k];
+        c[n - k] = -(a * &m).trace() / k as f64;
+    }
+    c
+}
+
+/// The roots of c_0 + c_1 s + … + c_d s^d (the eigenvalues of its companion matrix).
+fn roots(c: &[f64]) -> Vec<Complex<f64>> {
+    let degree = c.len().saturating_sub(1);
+    if degree == 0 {
+        return Vec::new();
+    }
+    let lead = c[degree];
+    let companion = DMatrix::from_fn(degree, degree, |i, j| {
+        if i == 0 {
+            -c[degree - 1 - j] / lead
+        } else if i == j + 1 {
+            1.0
+        } else {
+            0.0
+        }
+    });
+    eigenvalues(&companion).unwrap_or_default()
+}
+
+/// The suite's grid of a model row (docs/ROBUSTNESS.md).
+fn suite_grid(parameter: &str) -> Vec<f64> {
+    let (_, lo, hi, _) = MODEL_ROWS
+        .iter()
+        .find(|(p, ..)| *p == parameter)
+        .copied()
+        .expect("a model row of the suite");
+    let n = robustness::grid_sizes(false).0;
+    robustness::linspace(lo, hi, n)
+}
+
+fn complex_json(z: &[Complex<f64>]) -> Value {
+    json!(z
+        .iter()
+        .map(|z| json!({"re": z.re, "im": z.im}))
+        .collect::<Vec<_>>())
+}
+
+/// Runs the analysis, prints it, draws the figure.
+pub fn main(args: &FrictionArgs) -> anyhow::Result<()> {
+    let config = match &args.config {
+        Some(path) => crate::config::load(path).map_err(anyhow::Error::msg)?,
+        None => robustness::base_config("adrc", plant::DEFAULT_SUBSTEPS)?,
+    };
+    config.validate()?;
+    let controller = config.controller()?;
+    let lin = controller.linearization();
+    let analysis = Analysis {
+        controller: controller.linear_realisation(),
+        params: config.plant.params,
+        coulomb_velocity: config.plant.friction.coulomb_velocity,
+        flat_theta1: lin.flat_theta1_coefficient(),
+        flat_ddot: lin.flat_ddot_coefficient(),
+        eso_input_gain: 1.0 / lin.gamma,
+    };
+
+    let viscous = suite_grid("viscous2");
+    let coulomb = suite_grid("coulomb2");
+    let rests: Vec<Value> = TILTS
+        .iter()
+        .map(|&s| {
+            json!({
+                "theta_delta1": s,
+                "max_re": viscous.iter().map(|&v| analysis.abscissa(v, s)).collect::<Vec<_>>(),
+                "critical_viscous": analysis.critical_viscous(s),
+            })
+        })
+        .collect();
+    let coulomb_rows: Vec<Value> = coulomb
+        .iter()
+        .map(|&c| {
+            let slope = c / analysis.coulomb_velocity;
+            json!({"coulomb": c, "slope": slope, "max_re": analysis.abscissa(slope, 0.0)})
+        })
+        .collect();
+    let (free_gain, locked_gain) = analysis.eso_chain_gains();
+    let critical_upright = analysis.critical_viscous(0.0);
+    let mut zero_cases = vec![0.0, viscous[2]];
+    zero_cases.extend(critical_upright);
+    zero_cases.push(*viscous.last().expect("a grid"));
+    zero_cases.push(coulomb[1] / analysis.coulomb_velocity);
+    let zeros: Vec<Value> = zero_cases
+        .iter()
+        .map(|&v| {
+            let (z, p) = analysis.flat_output_zeros(v);
+            let (g3, g4) = analysis.flat_output_input_gains(v);
+            json!({
+                "viscous": v,
+                "zeros": complex_json(&z),
+                "poles": complex_json(&p),
+                "tau_gain_f3": g3,
+                "tau_gain_f4": g4,
+            })
+        })
+        .collect();
+    let result = json!({
+        "viscous_grid": viscous,
+        "rest_configurations": rests,
+        "coulomb_velocity": analysis.coulomb_velocity,
+        "coulomb": coulomb_rows,
+        "locked": {
+            "max_re": analysis.abscissa_locked(0.0),
+            "eso_input_gain": analysis.eso_input_gain,
+            "eso_chain_gain_free": free_gain,
+            "eso_chain_gain_locked": locked_gain,
+        },
+        "flat_output_zeros": zeros,
+    });
+
+    if !args.no_plots {
+        std::fs::create_dir_all(&args.out)
+            .with_context(|| format!("cannot create {}", args.out.display()))?;
+        let path = args.out.join("friction_eigenvalues.png");
+        draw(&path, &analysis).with_context(|| format!("cannot write {}", path.display()))?;
+        if !args.json {
+            println!("figure: {}", path.display());
+        }
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&result)?);
+    } else {
+        print_tables(&result);
+    }
+    Ok(())
+}
+
+fn print_tables(r: &Value) {
+    let grid: Vec<f64> = serde_json::from_value(r["viscous_grid"].clone()).unwrap_or_default();
+    // Every fourth value of the suite's grid.
+    let shown: Vec<usize> = (0..grid.len()).step_by(4).collect();
+    println!("max Re λ (1/s) of the closed loop at rest, joint-2 viscous friction (N·m·s/rad):");
+    print!("{:>12}", "θ_δ1 (rad)");
+    for &i in &shown {
+        print!("{:>9.4}", grid[i]);
+    }
+    println!("{:>12}", "critical");
+    for rest in r["rest_configurations"].as_array().into_iter().flatten() {
+        print!("{:>12.3}", rest["theta_delta1"].as_f64().unwrap_or(f64::NAN));
+        for &i in &shown {
+            print!("{:>9.3}", rest["max_re"][i].as_f64().unwrap_or(f64::NAN));
+        }
+        match rest["critical_viscous"].as_f64() {
+            Some(c) => println!("{c:>12.5}"),
+            None => println!("{:>12}", "none"),
+        }
+    }
+    println!(
+        "\nCoulomb friction at rest, as its slope c/v at zero rate (v = {} rad/s):",
+        r["coulomb_velocity"]
+    );
+    let rows = r["coulomb"].as_array().cloned().unwrap_or_default();
+    // The first non-zero value of the suite's grid, then every fifth, the last.
+    for row in rows
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i == 1 || (*i > 0 && i % 5 == 0))
+        .map(|(_, r)| r)
+    {
+        println!(
+            "  c = {:.4} N·m: slope {:.2} N·m·s/rad, max Re λ {:.3} 1/s",
+            row["coulomb"].as_f64().unwrap_or(f64::NAN),
+            row["slope"].as_f64().unwrap_or(f64::NAN),
+            row["max_re"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
+    let locked = &r["locked"];
+    println!(
+        "  joint 2 locked: max Re λ {:.3} 1/s; τ1 → d²e_f2/dt²: {:.1} free (the ESO's 1/Γ = {:.1}), {:.1} locked",
+        locked["max_re"].as_f64().unwrap_or(f64::NAN),
+        locked["eso_chain_gain_free"].as_f64().unwrap_or(f64::NAN),
+        locked["eso_input_gain"].as_f64().unwrap_or(f64::NAN),
+        locked["eso_chain_gain_locked"].as_f64().unwrap_or(f64::NAN),
+    );
+    println!("\nzeros of τ1 → f at upright, and the plant's unstable poles (rad/s):");
+    for row in r["flat_output_zeros"].as_array().into_iter().flatten() {
+        let list = |key: &str, unstable_only: bool| -> String {
+            row[key]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .filter(|z| !unstable_only || z["re"].as_f64().unwrap_or(0.0) > 0.0)
+                .map(|z| format!("{:.3}", z["re"].as_f64().unwrap_or(f64::NAN)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        println!(
+            "  viscous {:.5}: zeros [{}], unstable poles [{}]; τ1 in f⁽³⁾ {:.2}, in f⁽⁴⁾ {:.1}",
+            row["viscous"].as_f64().unwrap_or(f64::NAN),
+            list("zeros", false),
+            list("poles", true),
+            row["tau_gain_f3"].as_f64().unwrap_or(f64::NAN),
+            row["tau_gain_f4"].as_f64().unwrap_or(f64::NAN),
+        );
+    }
+}
+
+const COLOURS: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+];
+
+/// (a) max Re λ against the joint-2 viscous coefficient at the rest
+/// configurations of [`TILTS`]; (b) the critical coefficient against the rest
+/// configuration.
+fn draw(path: &Path, analysis: &Analysis) -> anyhow::Result<()> {
+    let root = BitMapBackend::new(path, (1400, 560)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (left, right) = root.split_horizontally(760);
+
+    let (y_min, y_max) = (-0.5, 4.0);
+    let suite_max = *suite_grid("viscous2").last().expect("a grid");
+    let mut chart = ChartBuilder::on(&left)
+        .caption(
+            "max Re λ of the linearised closed loop (clipped at 4)",
+            ("sans-serif", 22),
+        )
+        .margin(12)
+        .x_label_area_size(60)
+        .y_label_area_size(56)
+        .build_cartesian_2d((1e-4f64..1.0f64).log_scale(), y_min..y_max)?;
+    chart
+        .configure_mesh()
+        .x_desc("viscous friction on joint 2 (N·m·s/rad)")
+        .y_desc("max Re λ (1/s)")
+        .draw()?;
+    chart.draw_series(LineSeries::new([(1e-4, 0.0), (1.0, 0.0)], BLACK.stroke_width(1)))?;
+    let grey = BLACK.mix(0.45);
+    chart
+        .draw_series(LineSeries::new(
+            [(suite_max, y_min), (suite_max, y_max)],
+            grey.stroke_width(2),
+        ))?
+        .label(format!("largest value of the suite ({suite_max})"))
+        .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], grey.stroke_width(2)));
+    for (i, s) in TILTS.iter().enumerate() {
+        let points: Vec<(f64, f64)> = (0..=200)
+            .map(|j| 1e-4 * 10f64.powf(4.0 * j as f64 / 200.0))
+            .map(|v| (v, analysis.abscissa(v, *s).clamp(y_min, y_max)))
+            .collect();
+        let colour = COLOURS[i];
+        chart
+            .draw_series(LineSeries::new(points, colour.stroke_width(2)))?
+            .label(format!("at rest, θ_δ1 = {s:.3} rad"))
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .draw()?;
+
+    let points: Vec<(f64, f64)> = (0..=90)
+        .map(|j| 0.01 * j as f64)
+        .filter_map(|s| analysis.critical_viscous(s).map(|c| (s, c)))
+        .collect();
+    let mut chart = ChartBuilder::on(&right)
+        .caption(
+            "joint-2 viscous friction that destabilises it",
+            ("sans-serif", 22),
+        )
+        .margin(12)
+        .x_label_area_size(60)
+        .y_label_area_size(64)
+        .build_cartesian_2d(0.0..0.9, 0.0..0.02)?;
+    chart
+        .configure_mesh()
+        .x_desc("rest configuration θ_δ1 = −θ_δ2 (rad)")
+        .y_desc("critical viscous coefficient (N·m·s/rad)")
+        .draw()?;
+    chart.draw_series(LineSeries::new(points, COLOURS[0].stroke_width(2)))?;
+    let rest = PI / 5.0;
+    chart
+        .draw_series(LineSeries::new([(rest, 0.0), (rest, 0.02)], grey.stroke_width(2)))?
+        .label("the schedule's rests, ±π/5")
+        .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], grey.stroke_width(2)));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}

@@ -1,0 +1,165 @@
+//! `pendubot friction-analysis` from the outside: its eigenvalue analysis of the
+//! paper's controller with friction on joint 2, and that analysis against the
+//! nonlinear plant of `pendubot run`.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn pendubot(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pendubot"))
+        .args(args)
+        .output()
+        .expect("pendubot runs")
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pendubot-friction-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn analysis() -> Value {
+    let out = pendubot(&["friction-analysis", "--json", "--no-plots"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("stdout is the JSON")
+}
+
+fn f(v: &Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
+#[test]
+fn the_paper_loop_loses_stability_with_joint_2_friction() {
+    let r = analysis();
+    let rests = r["rest_configurations"].as_array().unwrap();
+    // Without friction the closed loop at upright is stable; its slowest mode is
+    // the ESO's slowest pole (−0.1411 1/s for T = 10, a0 = 4, α1 = 4.4).
+    assert!(
+        (f(&rests[0]["max_re"][0]) + 0.1411).abs() < 1e-3,
+        "{}",
+        rests[0]["max_re"][0]
+    );
+    // At upright it is lost between 0.0150 and 0.0156 N·m·s/rad, and the tilted
+    // rest configurations lose it earlier.
+    let critical: Vec<f64> = rests.iter().map(|x| f(&x["critical_viscous"])).collect();
+    assert!((0.0150..0.0156).contains(&critical[0]), "{critical:?}");
+    assert!(critical.windows(2).all(|w| w[1] < w[0]), "{critical:?}");
+    // The suite's largest value is beyond it everywhere.
+    let grid = r["viscous_grid"].as_array().unwrap();
+    assert_eq!(f(grid.last().unwrap()), 0.024);
+    for rest in rests {
+        assert!(
+            f(rest["max_re"].as_array().unwrap().last().unwrap()) > 0.5,
+            "{rest}"
+        );
+    }
+}
+
+#[test]
+fn a_locked_joint_2_reverses_the_sign_of_the_eso_chain() {
+    let r = analysis();
+    let locked = &r["locked"];
+    let (free, stuck, b0) = (
+        f(&locked["eso_chain_gain_free"]),
+        f(&locked["eso_chain_gain_locked"]),
+        f(&locked["eso_input_gain"]),
+    );
+    assert!((free - b0).abs() < 1e-9 * b0.abs(), "free {free}, 1/Γ {b0}");
+    assert!(free < 0.0 && stuck > 0.0, "free {free}, locked {stuck}");
+    assert!(f(&locked["max_re"]) > 10.0, "{locked}");
+    // The Coulomb rows: every non-zero value of the suite is unstable at rest.
+    for row in r["coulomb"].as_array().unwrap().iter().skip(1) {
+        assert!(f(&row["max_re"]) > 10.0, "{row}");
+    }
+}
+
+/// f ≡ 0 forces θ_δ2 = −c_f1 θ_δ1, and the linearised joint-2 equation
+/// (β2+β3)θ̈_δ1 + β2θ̈_δ2 + b θ̇_δ2 − gβ5(θ_δ1 + θ_δ2) = 0 then leaves
+/// θ̇_δ1 = gβ5β3/((β2+β3) b) · θ_δ1: the zero dynamics of f, unstable, with the
+/// zero z = gβ5β3/((β2+β3) b) (docs/FRICTION.md).
+#[test]
+fn friction_gives_the_flat_output_a_zero_in_the_right_half_plane() {
+    let r = analysis();
+    // The paper's rig (Section V, ERRATA.md).
+    let (m2, l1, lc2, i2, g) = (0.141, 0.33, 0.275, 0.0036, 9.81);
+    let (b2, b3, b5) = (m2 * lc2 * lc2 + i2, m2 * l1 * lc2, m2 * lc2);
+    let constant = g * b5 * b3 / (b2 + b3);
+    for row in r["flat_output_zeros"].as_array().unwrap() {
+        let v = f(&row["viscous"]);
+        let zeros = row["zeros"].as_array().unwrap();
+        if v == 0.0 {
+            // f is flat: τ1 first appears in f⁽⁴⁾, and there is no zero.
+            assert!(zeros.is_empty(), "{row}");
+            assert!(f(&row["tau_gain_f3"]).abs() < 1e-9, "{row}");
+            continue;
+        }
+        assert!(f(&row["tau_gain_f3"]) > 0.0, "{row}");
+        assert_eq!(zeros.len(), 1, "{row}");
+        let z = f(&zeros[0]["re"]);
+        assert!(f(&zeros[0]["im"]).abs() < 1e-9, "{row}");
+        assert!(
+            (z * v / constant - 1.0).abs() < 1e-6,
+            "{row}: z·b = {} against {constant}",
+            z * v
+        );
+    }
+}
+
+/// The eigenvalues are those of the nonlinear plant: at rest on the reference,
+/// released 0.01 rad off, the run settles below the critical coefficient and
+/// leaves the Pendubot above it.
+#[test]
+fn the_critical_coefficient_is_the_nonlinear_plants() {
+    let r = analysis();
+    let critical = f(&r["rest_configurations"][0]["critical_viscous"]);
+    let run = |viscous2: f64, name: &str| {
+        let dir = temp_dir(name);
+        let config = dir.join("config.toml");
+        std::fs::write(
+            &config,
+            format!(
+                "[plant]\ninitial_state = [1.5807963267948966, 0.0, 0.0, 0.0]\n\
+                 [plant.friction]\nviscous = [0.0, {viscous2}]\n\
+                 [trajectory]\ninitial = 0.0\n\
+                 [experiment]\nduration = 40.0\ndisturbances = []\n"
+            ),
+        )
+        .unwrap();
+        let out = pendubot(&[
+            "run",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+            "--json",
+            "--no-plots",
+        ]);
+        (out, dir)
+    };
+    let (below, dir) = run(0.8 * critical, "below");
+    assert!(
+        below.status.success(),
+        "{}",
+        String::from_utf8_lossy(&below.stderr)
+    );
+    let trace = std::fs::read_to_string(dir.join("trace.csv")).unwrap();
+    let last: Vec<f64> = trace
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    // tracking_error is column 9 of trace.csv.
+    assert!(last[8].abs() < 1e-3, "e_f at 40 s: {}", last[8]);
+
+    let (above, _) = run(1.3 * critical, "above");
+    let grew = !above.status.success() || {
+        let m: Value = serde_json::from_slice(&above.stdout).unwrap();
+        f(&m["max_abs_tracking_error"]) > 1.0
+    };
+    assert!(grew, "{}", String::from_utf8_lossy(&above.stdout));
+}
