@@ -202,6 +202,24 @@ fn roots(c: &[f64]) -> Vec<Complex<f64>> {
     eigenvalues(&companion).unwrap_or_default()
 }
 
+/// max |e| over t < `until` of e = 2s/(s + z) f*: what is left of the reference
+/// f* of `schedule` by an ideal controller of f, exact but for the all-pass factor
+/// (z − s)/(z + s) of a right-half-plane zero z, which no causal controller can
+/// invert without knowing the reference ahead of time. ė = −z e + 2 ḟ*, integrated
+/// exactly over steps of `h` with ḟ* held.
+fn all_pass_residual(schedule: &adrc::Schedule, z: f64, until: f64, h: f64) -> f64 {
+    let decay = (-z * h).exp();
+    let gain = 2.0 * (1.0 - decay) / z;
+    let steps = (until / h).round() as u64;
+    let (mut e, mut max) = (0.0f64, 0.0f64);
+    for k in 0..steps {
+        let rate = schedule.evaluate(adrc::sample_instant(k, h)).derivatives[1];
+        e = decay * e + gain * rate;
+        max = max.max(e.abs());
+    }
+    max
+}
+
 /// The suite's grid of a model row (docs/ROBUSTNESS.md).
 fn suite_grid(parameter: &str) -> Vec<f64> {
     let (_, lo, hi, _) = MODEL_ROWS
@@ -277,6 +295,23 @@ pub fn main(args: &FrictionArgs) -> anyhow::Result<()> {
             })
         })
         .collect();
+    // The tracking the zero leaves of the schedule before the pushes at 22 s, for
+    // the suite's viscous values (the zero at upright).
+    let schedule = config.schedule();
+    let onset = config.disturbance_onset();
+    let floor: Vec<Value> = viscous
+        .iter()
+        .skip(1)
+        .map(|&v| {
+            let (z, _) = analysis.flat_output_zeros(v);
+            let z = z.first().map_or(f64::NAN, |z| z.re);
+            json!({
+                "viscous": v,
+                "zero": z,
+                "max_abs_error": all_pass_residual(&schedule, z, onset, 1e-4),
+            })
+        })
+        .collect();
     let result = json!({
         "viscous_grid": viscous,
         "rest_configurations": rests,
@@ -289,6 +324,8 @@ pub fn main(args: &FrictionArgs) -> anyhow::Result<()> {
             "eso_chain_gain_locked": locked_gain,
         },
         "flat_output_zeros": zeros,
+        "disturbance_onset": onset,
+        "tracking_floor": floor,
     });
 
     if !args.no_plots {
@@ -374,6 +411,24 @@ fn print_tables(r: &Value) {
             list("poles", true),
             row["tau_gain_f3"].as_f64().unwrap_or(f64::NAN),
             row["tau_gain_f4"].as_f64().unwrap_or(f64::NAN),
+        );
+    }
+    println!(
+        "\nmax |e_f| before {} s left by an ideal controller but for the zero's all-pass factor:",
+        r["disturbance_onset"]
+    );
+    for row in r["tracking_floor"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .skip(1)
+        .step_by(2)
+    {
+        println!(
+            "  viscous {:.4}: zero {:.2} rad/s, max |e| {:.4} rad",
+            row["viscous"].as_f64().unwrap_or(f64::NAN),
+            row["zero"].as_f64().unwrap_or(f64::NAN),
+            row["max_abs_error"].as_f64().unwrap_or(f64::NAN)
         );
     }
 }

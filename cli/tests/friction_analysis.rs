@@ -163,3 +163,27 @@ fn the_critical_coefficient_is_the_nonlinear_plants() {
     };
     assert!(grew, "{}", String::from_utf8_lossy(&above.stdout));
 }
+
+/// The error an ideal controller of f leaves of the schedule, but for the zero's
+/// all-pass factor: 2s/(s + z) f*, about 2 max|ḟ*|/z for a zero far above the
+/// schedule's frequencies; it grows with the friction and passes the suite's
+/// 0.15 rad before 22 s within its viscous grid.
+#[test]
+fn the_zero_leaves_a_tracking_error_that_grows_with_friction() {
+    let r = analysis();
+    let floor = r["tracking_floor"].as_array().unwrap();
+    let errors: Vec<f64> = floor.iter().map(|x| f(&x["max_abs_error"])).collect();
+    assert!(errors.windows(2).all(|w| w[1] > w[0]), "{errors:?}");
+    // The big move: 2F over 2 s with the rest-to-rest polynomial, whose largest
+    // slope is 315/128; F = (β3/β2)(π/5).
+    let (m2, l1, lc2, i2) = (0.141, 0.33, 0.275, 0.0036);
+    let amplitude = 2.0 * (m2 * l1 * lc2) / (m2 * lc2 * lc2 + i2) * std::f64::consts::PI / 5.0;
+    let rate = amplitude * 315.0 / 128.0 / 2.0;
+    let first = &floor[0];
+    let estimate = 2.0 * rate / f(&first["zero"]);
+    assert!(
+        (f(&first["max_abs_error"]) / estimate - 1.0).abs() < 0.02,
+        "{first} vs {estimate}"
+    );
+    assert!(*errors.last().unwrap() > 0.3, "{errors:?}");
+}
