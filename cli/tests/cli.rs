@@ -1,19 +1,13 @@
 //! `pendubot` from the outside.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn pendubot(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pendubot"))
-        .args(args)
-        .output()
-        .expect("pendubot runs")
-}
+use common::pendubot;
+
+use std::path::{Path, PathBuf};
 
 fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("pendubot-cli-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+    common::temp_dir("cli", name)
 }
 
 fn write_config(dir: &Path, text: &str) -> PathBuf {

@@ -2,21 +2,16 @@
 //! paper's controller with friction on joint 2, and that analysis against the
 //! nonlinear plant of `pendubot run`.
 
+mod common;
+
+use common::pendubot;
+
 use std::path::PathBuf;
-use std::process::{Command, Output};
 
 use serde_json::Value;
 
-fn pendubot(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pendubot"))
-        .args(args)
-        .output()
-        .expect("pendubot runs")
-}
-
 fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("pendubot-friction-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = common::temp_dir("friction", name);
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }

@@ -1,20 +1,14 @@
 //! `pendubot robustness` from the outside: the whole suite, thinned by `--quick`,
 //! and its refusals of bad input.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+mod common;
 
-fn pendubot(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pendubot"))
-        .args(args)
-        .output()
-        .expect("pendubot runs")
-}
+use common::pendubot;
+
+use std::path::PathBuf;
 
 fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("pendubot-robustness-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+    common::temp_dir("robustness", name)
 }
 
 #[test]
