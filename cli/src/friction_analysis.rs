@@ -170,6 +170,59 @@ impl Analysis {
     }
 }
 
+/// The frozen closed loop along a run: max Re λ of the controller closed around
+/// the tangent linearisation of the plant at each state the run passes through.
+struct AlongRun {
+    /// (t, θ_δ1, max Re λ) every [`ALONG_RUN_EVERY`] samples.
+    points: Vec<(f64, f64, f64)>,
+    /// When the run fell (the suite's rule), if it did.
+    fell_at: Option<f64>,
+}
+
+/// The samples between two points of [`AlongRun`] (50 ms at 1 ms).
+const ALONG_RUN_EVERY: u64 = 50;
+
+/// The joint-2 viscous values of the runs followed: none, and the suite's first
+/// value that falls (docs/ROBUSTNESS.md).
+const ALONG_RUN_VISCOUS: [f64; 2] = [0.0, 0.0048];
+
+/// Runs `config` with joint-2 viscous friction `viscous2` (in process, the
+/// configuration's controller) until its end or until it falls, and evaluates the
+/// frozen loop along it: "frozen" eigenvalues of a time-varying loop prove nothing
+/// alone, but they show where along the schedule its margin goes.
+fn along_run(
+    config: &lockstep::ExperimentConfig,
+    realisation: &LinearRealisation,
+    viscous2: f64,
+) -> anyhow::Result<AlongRun> {
+    let mut config = config.clone();
+    config.plant.friction.viscous[1] = viscous2;
+    let plant = Pendubot::new(&config.plant.params, config.plant.friction);
+    let c = DMatrix::from_row_slice(2, 4, &[1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0]);
+    let mut points = Vec::new();
+    let mut fell_at = None;
+    let mut link = lockstep::InProcess(config.controller()?);
+    // A run that diverges ends with an error; what it showed until then is kept.
+    let _ = lockstep::run_observed(&config, &mut link, &mut |view| {
+        let x = view.next_state;
+        if (x[0] - std::f64::consts::FRAC_PI_2).abs() >= robustness::bounds::FALL
+            || x[1].abs() >= robustness::bounds::FALL
+        {
+            fell_at = Some(view.t);
+            return false;
+        }
+        if view.k % ALONG_RUN_EVERY == 0 {
+            let (a, b) = plant.jacobian(view.state, view.applied_tau1);
+            let a = DMatrix::from_iterator(4, 4, a.iter().copied());
+            let b = DMatrix::from_iterator(4, 1, b.iter().copied());
+            let abscissa = spectral_abscissa(&realisation.close(&a, &b, &c)).unwrap_or(f64::NAN);
+            points.push((view.t, view.state[0] - std::f64::consts::FRAC_PI_2, abscissa));
+        }
+        true
+    });
+    Ok(AlongRun { points, fell_at })
+}
+
 /// c_0..c_n of det(sI − A), c_n = 1 (Faddeev–LeVerrier).
 fn characteristic_polynomial(a: &DMatrix<f64>) -> Vec<f64> {
     let n = a.nrows();
@@ -312,6 +365,22 @@ pub fn main(args: &FrictionArgs) -> anyhow::Result<()> {
             })
         })
         .collect();
+    let mut runs = Vec::new();
+    for b in ALONG_RUN_VISCOUS {
+        runs.push((b, along_run(&config, &analysis.controller, b)?));
+    }
+    let along: Vec<Value> = runs
+        .iter()
+        .map(|(b, run)| {
+            json!({
+                "viscous": b,
+                "fell_at": run.fell_at,
+                "t": run.points.iter().map(|p| p.0).collect::<Vec<_>>(),
+                "theta_delta1": run.points.iter().map(|p| p.1).collect::<Vec<_>>(),
+                "max_re": run.points.iter().map(|p| p.2).collect::<Vec<_>>(),
+            })
+        })
+        .collect();
     let result = json!({
         "viscous_grid": viscous,
         "rest_configurations": rests,
@@ -326,13 +395,14 @@ pub fn main(args: &FrictionArgs) -> anyhow::Result<()> {
         "flat_output_zeros": zeros,
         "disturbance_onset": onset,
         "tracking_floor": floor,
+        "along_run": along,
     });
 
     if !args.no_plots {
         std::fs::create_dir_all(&args.out)
             .with_context(|| format!("cannot create {}", args.out.display()))?;
         let path = args.out.join("friction_eigenvalues.png");
-        draw(&path, &analysis).with_context(|| format!("cannot write {}", path.display()))?;
+        draw(&path, &analysis, &runs).with_context(|| format!("cannot write {}", path.display()))?;
         if !args.json {
             println!("figure: {}", path.display());
         }
@@ -413,6 +483,36 @@ fn print_tables(r: &Value) {
             row["tau_gain_f4"].as_f64().unwrap_or(f64::NAN),
         );
     }
+    println!("\nthe frozen loop along the run (max Re λ > 0: where its margin is gone), by move:");
+    for run in r["along_run"].as_array().into_iter().flatten() {
+        let t: Vec<f64> = serde_json::from_value(run["t"].clone()).unwrap_or_default();
+        let re: Vec<f64> = serde_json::from_value(run["max_re"].clone()).unwrap_or_default();
+        let windows = [(3.5, 7.0), (7.0, 10.5), (10.5, 14.0), (14.0, 18.0), (18.0, 22.0)];
+        let cells: Vec<String> = windows
+            .iter()
+            .map(|&(a, b)| {
+                let m = t
+                    .iter()
+                    .zip(&re)
+                    .filter(|(t, _)| (a..b).contains(*t))
+                    .map(|(_, r)| *r)
+                    .fold(f64::NEG_INFINITY, f64::max);
+                if m.is_finite() {
+                    format!("[{a}, {b}) s: {m:.2}")
+                } else {
+                    format!("[{a}, {b}) s: —")
+                }
+            })
+            .collect();
+        let fell = run["fell_at"]
+            .as_f64()
+            .map_or("does not fall".to_owned(), |t| format!("falls at {t:.3} s"));
+        println!(
+            "  viscous {:.4}: {}; {fell}",
+            run["viscous"].as_f64().unwrap_or(f64::NAN),
+            cells.join(", ")
+        );
+    }
     println!(
         "\nmax |e_f| before {} s left by an ideal controller but for the zero's all-pass factor:",
         r["disturbance_onset"]
@@ -443,10 +543,11 @@ const COLOURS: [RGBColor; 4] = [
 /// (a) max Re λ against the joint-2 viscous coefficient at the rest
 /// configurations of [`TILTS`]; (b) the critical coefficient against the rest
 /// configuration.
-fn draw(path: &Path, analysis: &Analysis) -> anyhow::Result<()> {
-    let root = BitMapBackend::new(path, (1400, 560)).into_drawing_area();
+fn draw(path: &Path, analysis: &Analysis, runs: &[(f64, AlongRun)]) -> anyhow::Result<()> {
+    let root = BitMapBackend::new(path, (1400, 1000)).into_drawing_area();
     root.fill(&WHITE)?;
-    let (left, right) = root.split_horizontally(760);
+    let (top, bottom) = root.split_vertically(560);
+    let (left, right) = top.split_horizontally(760);
 
     let (y_min, y_max) = (-0.5, 4.0);
     let suite_max = *suite_grid("viscous2").last().expect("a grid");
@@ -461,7 +562,7 @@ fn draw(path: &Path, analysis: &Analysis) -> anyhow::Result<()> {
         .build_cartesian_2d((1e-4f64..1.0f64).log_scale(), y_min..y_max)?;
     chart
         .configure_mesh()
-        .x_desc("viscous friction on joint 2 (N·m·s/rad)")
+        .x_desc("b, viscous friction of the passive pivot (N·m·s/rad)")
         .y_desc("max Re λ (1/s)")
         .draw()?;
     chart.draw_series(LineSeries::new([(1e-4, 0.0), (1.0, 0.0)], BLACK.stroke_width(1)))?;
@@ -496,10 +597,7 @@ fn draw(path: &Path, analysis: &Analysis) -> anyhow::Result<()> {
         .filter_map(|s| analysis.critical_viscous(s).map(|c| (s, c)))
         .collect();
     let mut chart = ChartBuilder::on(&right)
-        .caption(
-            "joint-2 viscous friction that destabilises it",
-            ("sans-serif", 22),
-        )
+        .caption("the viscous friction b that destabilises it", ("sans-serif", 22))
         .margin(12)
         .x_label_area_size(60)
         .y_label_area_size(64)
@@ -507,7 +605,7 @@ fn draw(path: &Path, analysis: &Analysis) -> anyhow::Result<()> {
     chart
         .configure_mesh()
         .x_desc("rest configuration θ_δ1 = −θ_δ2 (rad)")
-        .y_desc("critical viscous coefficient (N·m·s/rad)")
+        .y_desc("critical b (N·m·s/rad)")
         .draw()?;
     chart.draw_series(LineSeries::new(points, COLOURS[0].stroke_width(2)))?;
     let rest = PI / 5.0;
@@ -518,6 +616,53 @@ fn draw(path: &Path, analysis: &Analysis) -> anyhow::Result<()> {
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .draw()?;
+
+    // (c) the frozen loop along the runs.
+    let mut chart = ChartBuilder::on(&bottom)
+        .caption(
+            "along the paper's run: max Re λ of the frozen loop (clipped at 4), and θ_δ1",
+            ("sans-serif", 22),
+        )
+        .margin(12)
+        .x_label_area_size(48)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0.0..22.0, -1.0..y_max)?;
+    chart
+        .configure_mesh()
+        .x_desc("t (s)")
+        .y_desc("max Re λ (1/s), θ_δ1 (rad)")
+        .draw()?;
+    chart.draw_series(LineSeries::new([(0.0, 0.0), (22.0, 0.0)], BLACK.stroke_width(1)))?;
+    for (i, (b, run)) in runs.iter().enumerate() {
+        let colour = COLOURS[2 * i];
+        let end = run
+            .fell_at
+            .map_or(String::new(), |t| format!(", falls at {t:.2} s"));
+        chart
+            .draw_series(LineSeries::new(
+                run.points
+                    .iter()
+                    .filter(|p| p.0 <= 22.0)
+                    .map(|p| (p.0, p.2.clamp(y_min, y_max))),
+                colour.stroke_width(2),
+            ))?
+            .label(format!("max Re λ, b = {b} N·m·s/rad{end}"))
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
+        let light = colour.mix(0.45);
+        chart
+            .draw_series(LineSeries::new(
+                run.points.iter().filter(|p| p.0 <= 22.0).map(|p| (p.0, p.1)),
+                light.stroke_width(1),
+            ))?
+            .label(format!("θ_δ1, b = {b} N·m·s/rad"))
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], light.stroke_width(1)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
         .background_style(WHITE.mix(0.9))
         .border_style(BLACK)
         .draw()?;

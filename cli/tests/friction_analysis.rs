@@ -182,3 +182,40 @@ fn the_zero_leaves_a_tracking_error_that_grows_with_friction() {
     );
     assert!(*errors.last().unwrap() > 0.3, "{errors:?}");
 }
+
+/// Along the paper's run the frozen loop keeps its margin at the rests and loses
+/// it at the ends of the moves; with b = 0.0048 the big move's loss is the fall.
+#[test]
+fn the_frozen_loop_loses_its_margin_in_the_moves() {
+    let r = analysis();
+    let runs = r["along_run"].as_array().unwrap();
+    let series = |run: &Value| -> Vec<(f64, f64)> {
+        let t = run["t"].as_array().unwrap();
+        let re = run["max_re"].as_array().unwrap();
+        t.iter().zip(re).map(|(t, re)| (f(t), f(re))).collect()
+    };
+    let window = |points: &[(f64, f64)], a: f64, b: f64| {
+        points
+            .iter()
+            .filter(|(t, _)| (a..b).contains(t))
+            .map(|(_, re)| *re)
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    let nominal = &runs[0];
+    assert_eq!(f(&nominal["viscous"]), 0.0);
+    assert!(nominal["fell_at"].is_null(), "{}", nominal["fell_at"]);
+    let points = series(nominal);
+    // At rest on the first target (7–10 s) the slowest mode is the ESO's.
+    assert!(window(&points, 7.0, 10.4) < 0.0);
+    // At the end of the big move the frozen loop has lost its margin even without
+    // friction.
+    assert!(window(&points, 10.5, 13.0) > 0.5);
+
+    let damped = &runs[1];
+    assert_eq!(f(&damped["viscous"]), 0.0048);
+    let fell = f(&damped["fell_at"]);
+    assert!((11.0..13.0).contains(&fell), "falls at {fell}");
+    let points = series(damped);
+    assert!(window(&points, 7.0, 10.4) < 0.0);
+    assert!(window(&points, 10.5, fell) > 2.0 * window(&series(nominal), 10.5, 13.0));
+}
