@@ -533,6 +533,28 @@ fn print_tables(r: &Value) {
     }
 }
 
+/// A legend's mark: a short line in `style`.
+fn legend_mark(style: ShapeStyle) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style)
+}
+
+/// The legend of `chart`'s labelled series at `position`.
+fn draw_legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| anyhow::anyhow!("{e}"))
+}
+
 const COLOURS: [RGBColor; 4] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
@@ -573,7 +595,7 @@ fn draw(path: &Path, analysis: &Analysis, runs: &[(f64, AlongRun)]) -> anyhow::R
             grey.stroke_width(2),
         ))?
         .label(format!("largest value of the suite ({suite_max})"))
-        .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], grey.stroke_width(2)));
+        .legend(legend_mark(grey.stroke_width(2)));
     for (i, s) in TILTS.iter().enumerate() {
         let points: Vec<(f64, f64)> = (0..=200)
             .map(|j| 1e-4 * 10f64.powf(4.0 * j as f64 / 200.0))
@@ -583,14 +605,9 @@ fn draw(path: &Path, analysis: &Analysis, runs: &[(f64, AlongRun)]) -> anyhow::R
         chart
             .draw_series(LineSeries::new(points, colour.stroke_width(2)))?
             .label(format!("at rest, θ_δ1 = {s:.3} rad"))
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
+            .legend(legend_mark(colour.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.9))
-        .border_style(BLACK)
-        .draw()?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
 
     let points: Vec<(f64, f64)> = (0..=90)
         .map(|j| 0.01 * j as f64)
@@ -612,13 +629,8 @@ fn draw(path: &Path, analysis: &Analysis, runs: &[(f64, AlongRun)]) -> anyhow::R
     chart
         .draw_series(LineSeries::new([(rest, 0.0), (rest, 0.02)], grey.stroke_width(2)))?
         .label("the schedule's rests, ±π/5")
-        .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], grey.stroke_width(2)));
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.9))
-        .border_style(BLACK)
-        .draw()?;
+        .legend(legend_mark(grey.stroke_width(2)));
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
 
     // (c) the frozen loop along the runs.
     let mut chart = ChartBuilder::on(&bottom)
@@ -650,7 +662,7 @@ fn draw(path: &Path, analysis: &Analysis, runs: &[(f64, AlongRun)]) -> anyhow::R
                 colour.stroke_width(2),
             ))?
             .label(format!("max Re λ, b = {b} N·m·s/rad{end}"))
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
+            .legend(legend_mark(colour.stroke_width(2)));
         let light = colour.mix(0.45);
         chart
             .draw_series(LineSeries::new(
@@ -658,14 +670,9 @@ fn draw(path: &Path, analysis: &Analysis, runs: &[(f64, AlongRun)]) -> anyhow::R
                 light.stroke_width(1),
             ))?
             .label(format!("θ_δ1, b = {b} N·m·s/rad"))
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], light.stroke_width(1)));
+            .legend(legend_mark(light.stroke_width(1)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.9))
-        .border_style(BLACK)
-        .draw()?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     root.present()?;
     Ok(())
 }
