@@ -19,12 +19,17 @@
 //! first (`cargo test --workspace` builds it too). The tests take turns: each
 //! starts a router, a service and a rig on a 2-core machine.
 
+mod common;
+
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::atomic::{AtomicU32, Ordering};
-use std::sync::{Mutex, MutexGuard};
+use std::process::Command;
 use std::time::{Duration, Instant};
+
+use common::lab::{
+    locked_zenoh_version, metric, next_number, pendubot_with_clients, repo, require_root, turn, venv_python,
+    zenohd, Proc,
+};
 
 /// The router's side of the veth pair.
 const ROUTER_ADDR: &str = "10.77.0.1";
@@ -37,53 +42,6 @@ const NS_PREFIX: &str = "adrcnet";
 /// The simulated time of the bit-identical runs (s).
 const DURATION: &str = "5";
 
-static TURN: Mutex<()> = Mutex::new(());
-static COUNTER: AtomicU32 = AtomicU32::new(0);
-
-/// One test at a time (a failed one does not stop the others).
-fn turn() -> MutexGuard<'static, ()> {
-    TURN.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-/// The version of zenoh in Cargo.lock.
-fn locked_zenoh_version() -> String {
-    let lock = fs::read_to_string(repo().join("Cargo.lock")).unwrap();
-    let mut lines = lock.lines();
-    while let Some(line) = lines.next() {
-        if line == "name = \"zenoh\"" {
-            let version = lines.next().unwrap();
-            return version
-                .strip_prefix("version = \"")
-                .and_then(|v| v.strip_suffix('"'))
-                .unwrap_or_else(|| panic!("Cargo.lock: {version}"))
-                .to_owned();
-        }
-    }
-    panic!("no zenoh in Cargo.lock")
-}
-
-/// Without colours in the logs (tracing's), for the files and the messages.
-fn plain(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    let mut chars = text.chars();
-    while let Some(c) = chars.next() {
-        if c == '\u{1b}' {
-            for c in chars.by_ref() {
-                if c.is_ascii_alphabetic() {
-                    break;
-                }
-            }
-        } else {
-            out.push(c);
-        }
-    }
-    out
-}
-
 /// What every test here needs: root, `ip`, the router, `pendubot`, the venv's Python.
 struct Tools {
     zenohd: PathBuf,
@@ -95,64 +53,21 @@ struct Tools {
 
 impl Tools {
     fn find() -> Tools {
-        // SAFETY: geteuid has no preconditions.
-        let euid = unsafe { libc::geteuid() };
-        assert_eq!(
-            euid, 0,
-            "service/programs/tests/netns.rs needs root (it creates network namespaces and a veth \
-             pair with `ip netns` / `ip link`); run it as root, as CI does (euid here: {euid})"
+        require_root(
+            "netns.rs",
+            "it creates network namespaces and a veth pair with `ip netns` / `ip link`",
         );
         let ip = Command::new("ip").arg("-V").output();
         assert!(
             matches!(&ip, Ok(o) if o.status.success()),
             "service/programs/tests/netns.rs needs `ip` (Debian package iproute2): {ip:?}"
         );
-        let version = locked_zenoh_version();
-        let home = std::env::var_os("CARGO_HOME")
-            .map(PathBuf::from)
-            .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cargo")));
-        let zenohd = std::env::var_os("PATH")
-            .into_iter()
-            .flat_map(|p| std::env::split_paths(&p).collect::<Vec<_>>())
-            .chain(home.map(|h| h.join("bin")))
-            .map(|dir| dir.join("zenohd"))
-            .find(|p| p.is_file())
-            .unwrap_or_else(|| {
-                panic!(
-                    "no zenohd on PATH nor in cargo's bin directory: scripts/setup.sh installs it \
-                     (cargo install zenohd --version ={version} --locked)"
-                )
-            });
-        let out = Command::new(&zenohd).arg("--version").output().unwrap();
-        let said = String::from_utf8_lossy(&out.stdout);
-        assert!(
-            said.contains(&format!("zenohd v{version} ")),
-            "{} is not zenohd {version}, the zenoh of Cargo.lock (scripts/setup.sh installs it): {said}",
-            zenohd.display()
-        );
-        let bin_dir = Path::new(env!("CARGO_BIN_EXE_pendubot-adrc-service"))
-            .parent()
-            .unwrap();
-        let pendubot = bin_dir.join("pendubot");
-        let help = Command::new(&pendubot).args(["run", "--help"]).output();
-        assert!(
-            matches!(&help, Ok(o) if String::from_utf8_lossy(&o.stdout).contains("--connect")),
-            "{} is missing or was built without its service clients (run-experiment.sh builds it \
-             so): cargo build --release -p pendubot-cli -p service-programs first",
-            pendubot.display()
-        );
-        let python = repo().join(".venv/bin/python");
-        assert!(
-            python.is_file(),
-            "no {}: scripts/setup.sh makes it (with eclipse-zenoh)",
-            python.display()
-        );
         Tools {
-            zenohd,
-            pendubot,
+            zenohd: zenohd(),
+            pendubot: pendubot_with_clients("--connect"),
             service: env!("CARGO_BIN_EXE_pendubot-adrc-service").into(),
             proxy: env!("CARGO_BIN_EXE_impairment-proxy").into(),
-            python,
+            python: venv_python(),
         }
     }
 }
@@ -216,7 +131,7 @@ struct Net {
 impl Net {
     fn new() -> Net {
         remove_stale_namespaces();
-        let (pid, n) = (std::process::id(), COUNTER.fetch_add(1, Ordering::SeqCst));
+        let (pid, n) = (std::process::id(), next_number());
         let tag = format!("{pid}x{n}");
         let dir = std::env::temp_dir().join(format!("adrc-netns-{tag}"));
         let _ = fs::remove_dir_all(&dir);
@@ -273,133 +188,16 @@ impl Drop for Net {
 
 /// A program started in a namespace (`ip netns exec`, which execs it: the child is
 /// the program), its output in files; killed on drop.
-struct Proc {
-    what: String,
-    child: Child,
-    stdout: PathBuf,
-    stderr: PathBuf,
-}
-
-impl Proc {
-    fn start(net: &Net, ns: &str, what: &str, program: &Path, args: &[&str]) -> Proc {
-        let n = COUNTER.fetch_add(1, Ordering::SeqCst);
-        let stdout = net.dir.join(format!("{what}-{n}.out"));
-        let stderr = net.dir.join(format!("{what}-{n}.err"));
-        let child = Command::new("ip")
-            .args(["netns", "exec", ns])
-            .arg(program)
-            .args(args)
-            .env("NO_COLOR", "1")
-            .stdin(Stdio::null())
-            .stdout(fs::File::create(&stdout).unwrap())
-            .stderr(fs::File::create(&stderr).unwrap())
-            .spawn()
-            .unwrap_or_else(|e| panic!("cannot start {what}: {e}"));
-        Proc {
-            what: what.to_owned(),
-            child,
-            stdout,
-            stderr,
-        }
-    }
-
-    fn stdout(&self) -> String {
-        plain(&fs::read_to_string(&self.stdout).unwrap_or_default())
-    }
-
-    fn stderr(&self) -> String {
-        plain(&fs::read_to_string(&self.stderr).unwrap_or_default())
-    }
-
-    /// All it said, for a failure message.
-    fn said(&self) -> String {
-        format!(
-            "--- {} stdout\n{}--- {} stderr\n{}",
-            self.what,
-            self.stdout(),
-            self.what,
-            self.stderr()
-        )
-    }
-
-    /// Waits until `needle` is in its stdout or stderr; panics if it ends first or
-    /// after `timeout`.
-    fn wait_for(&mut self, needle: &str, timeout: Duration) -> String {
-        let start = Instant::now();
-        loop {
-            let text = self.stdout() + &self.stderr();
-            if let Some(line) = text.lines().find(|l| l.contains(needle)) {
-                return line.to_owned();
-            }
-            if let Some(status) = self.child.try_wait().unwrap() {
-                panic!(
-                    "{} ended ({status}) before saying {needle:?}\n{}",
-                    self.what,
-                    self.said()
-                );
-            }
-            assert!(
-                start.elapsed() < timeout,
-                "{} did not say {needle:?} within {timeout:?}\n{}",
-                self.what,
-                self.said()
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-
-    /// Its exit status if it ends within `timeout`.
-    fn wait(&mut self, timeout: Duration) -> Option<ExitStatus> {
-        let start = Instant::now();
-        loop {
-            if let Some(status) = self.child.try_wait().unwrap() {
-                return Some(status);
-            }
-            if start.elapsed() >= timeout {
-                return None;
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-    }
-
-    /// Waits for it to end; kills it and panics after `timeout`.
-    fn finish(&mut self, timeout: Duration) -> ExitStatus {
-        match self.wait(timeout) {
-            Some(status) => status,
-            None => {
-                self.kill();
-                panic!(
-                    "{} did not end within {timeout:?}: killed\n{}",
-                    self.what,
-                    self.said()
-                )
-            }
-        }
-    }
-
-    /// SIGTERM, and its exit status (SIGKILL after 20 s).
-    fn terminate(&mut self) -> ExitStatus {
-        // SAFETY: kill has no memory preconditions; the pid is our child's.
-        unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
-        self.finish(Duration::from_secs(20))
-    }
-
-    /// SIGKILL.
-    fn kill(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        self.kill();
-    }
+/// Starts `program` with `args` in namespace `ns`, its output in `net`'s directory.
+fn start(net: &Net, ns: &str, what: &str, program: &Path, args: &[&str]) -> Proc {
+    let mut command = Command::new("ip");
+    command.args(["netns", "exec", ns]).arg(program).args(args);
+    Proc::spawn(command, &net.dir, what, what.to_owned())
 }
 
 /// The router, in the router's namespace, listening on its veth address only.
 fn start_router(net: &Net, tools: &Tools) -> Proc {
-    let mut router = Proc::start(
+    let mut router = start(
         net,
         &net.router_ns,
         "zenohd",
@@ -438,7 +236,7 @@ fn start_service(net: &Net, tools: &Tools, instance: &str, extra: &[&str]) -> Pr
         config.to_str().unwrap(),
     ];
     args.extend_from_slice(extra);
-    let mut service = Proc::start(net, &net.router_ns, "service", &tools.service, &args);
+    let mut service = start(net, &net.router_ns, "service", &tools.service, &args);
     service.wait_for("pendubot-adrc-service: serving", Duration::from_secs(30));
     service
 }
@@ -476,7 +274,7 @@ struct Seen {
 
 fn probe(net: &Net, tools: &Tools, ns: &str, endpoint: &str, key: &str) -> Seen {
     let script = net.file("probe.py", PROBE);
-    let mut p = Proc::start(
+    let mut p = start(
         net,
         ns,
         "probe",
@@ -517,7 +315,7 @@ fn probe_until(net: &Net, tools: &Tools, key: &str, want: impl Fn(&Seen) -> bool
 
 /// `pendubot run` in the rig's namespace, a zenoh client of `endpoint`.
 fn start_rig(net: &Net, tools: &Tools, endpoint: &str, instance: &str, duration: &str, out: &Path) -> Proc {
-    Proc::start(
+    start(
         net,
         &net.rig_ns,
         "rig",
@@ -582,20 +380,6 @@ fn assert_bit_identical(net: &Net, tools: &Tools, endpoint: &str, instance: &str
         reference.len()
     );
     rig.stdout()
-}
-
-/// A number field of the metrics JSON.
-fn metric(json: &str, key: &str) -> f64 {
-    let at = json
-        .find(&format!("\"{key}\":"))
-        .unwrap_or_else(|| panic!("no {key} in {json}"));
-    json[at + key.len() + 3..]
-        .split([',', '\n', '}'])
-        .next()
-        .unwrap()
-        .trim()
-        .parse()
-        .unwrap()
 }
 
 #[test]
@@ -752,7 +536,7 @@ fn through_an_impairment_proxy_lockstep_waits_and_stays_bit_identical() {
     let _service = start_service(&net, &tools, instance, &[]);
     // The proxy in the rig's namespace, on its loopback, forwarding to the router
     // across the veth: 0.2 ms added each way.
-    let mut proxy = Proc::start(
+    let mut proxy = start(
         &net,
         &net.rig_ns,
         "proxy",

@@ -23,44 +23,20 @@
 //! and `pendubot` built beside this package's programs: `cargo build --release -p
 //! pendubot-cli -p service-programs` first. The two tests take turns.
 
+mod common;
+
 use std::fs;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::atomic::{AtomicU32, Ordering};
-use std::sync::{Mutex, MutexGuard};
-use std::time::{Duration, Instant};
+use std::path::PathBuf;
+use std::process::{Command, ExitStatus};
+use std::time::Duration;
+
+use common::free_port;
+use common::lab::{
+    metric, next_number, pendubot_with_clients, repo, require_root, turn, venv_python, zenohd, Proc,
+};
 
 /// The service timeout of `pendubot run` (its default; the guide gives none).
 const SERVICE_TIMEOUT: Duration = Duration::from_secs(2);
-
-static TURN: Mutex<()> = Mutex::new(());
-static COUNTER: AtomicU32 = AtomicU32::new(0);
-
-/// One test at a time (a failed one does not stop the other).
-fn turn() -> MutexGuard<'static, ()> {
-    TURN.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-/// The version of zenoh in Cargo.lock.
-fn locked_zenoh_version() -> String {
-    let lock = fs::read_to_string(repo().join("Cargo.lock")).unwrap();
-    let mut lines = lock.lines();
-    while let Some(line) = lines.next() {
-        if line == "name = \"zenoh\"" {
-            let version = lines.next().unwrap();
-            return version
-                .strip_prefix("version = \"")
-                .and_then(|v| v.strip_suffix('"'))
-                .unwrap_or_else(|| panic!("Cargo.lock: {version}"))
-                .to_owned();
-        }
-    }
-    panic!("no zenoh in Cargo.lock")
-}
 
 /// The block of docs/DEPLOYMENT.md after its line `<!-- tls.rs: NAME -->`: the
 /// lines between the fences.
@@ -117,24 +93,6 @@ fn with_flag(cmd: &[String], flag: &str, value: &str) -> Vec<String> {
     out
 }
 
-/// Without colours in the logs (tracing's), for the files and the messages.
-fn plain(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    let mut chars = text.chars();
-    while let Some(c) = chars.next() {
-        if c == '\u{1b}' {
-            for c in chars.by_ref() {
-                if c.is_ascii_alphabetic() {
-                    break;
-                }
-            }
-        } else {
-            out.push(c);
-        }
-    }
-    out
-}
-
 /// What the tests need: root, 2 CPUs, `openssl`, the router, `pendubot`, the
 /// venv's Python.
 struct Tools {
@@ -146,12 +104,9 @@ struct Tools {
 
 impl Tools {
     fn find() -> Tools {
-        // SAFETY: geteuid has no preconditions.
-        let euid = unsafe { libc::geteuid() };
-        assert_eq!(
-            euid, 0,
-            "service/programs/tests/tls.rs needs root: docs/DEPLOYMENT.md runs the service and \
-             the rig with --rt-priority and --mlockall; run it as root, as CI does (euid here: {euid})"
+        require_root(
+            "tls.rs",
+            "docs/DEPLOYMENT.md runs the service and the rig with --rt-priority and --mlockall",
         );
         let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
         assert!(
@@ -165,51 +120,11 @@ impl Tools {
             "service/programs/tests/tls.rs needs openssl 3 (Debian package openssl), for the \
              certificates of docs/DEPLOYMENT.md: {openssl:?}"
         );
-        let version = locked_zenoh_version();
-        let home = std::env::var_os("CARGO_HOME")
-            .map(PathBuf::from)
-            .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cargo")));
-        let zenohd = std::env::var_os("PATH")
-            .into_iter()
-            .flat_map(|p| std::env::split_paths(&p).collect::<Vec<_>>())
-            .chain(home.map(|h| h.join("bin")))
-            .map(|dir| dir.join("zenohd"))
-            .find(|p| p.is_file())
-            .unwrap_or_else(|| {
-                panic!(
-                    "no zenohd on PATH nor in cargo's bin directory: scripts/setup.sh installs it \
-                     (cargo install zenohd --version ={version} --locked)"
-                )
-            });
-        let out = Command::new(&zenohd).arg("--version").output().unwrap();
-        let said = String::from_utf8_lossy(&out.stdout);
-        assert!(
-            said.contains(&format!("zenohd v{version} ")),
-            "{} is not zenohd {version}, the zenoh of Cargo.lock (scripts/setup.sh installs it): {said}",
-            zenohd.display()
-        );
-        let bin_dir = Path::new(env!("CARGO_BIN_EXE_pendubot-adrc-service"))
-            .parent()
-            .unwrap();
-        let pendubot = bin_dir.join("pendubot");
-        let help = Command::new(&pendubot).args(["run", "--help"]).output();
-        assert!(
-            matches!(&help, Ok(o) if String::from_utf8_lossy(&o.stdout).contains("--zenoh-config")),
-            "{} is missing or was built without its service clients: cargo build --release -p \
-             pendubot-cli -p service-programs first",
-            pendubot.display()
-        );
-        let python = repo().join(".venv/bin/python");
-        assert!(
-            python.is_file(),
-            "no {}: scripts/setup.sh makes it (with eclipse-zenoh)",
-            python.display()
-        );
         Tools {
-            zenohd,
-            pendubot,
+            zenohd: zenohd(),
+            pendubot: pendubot_with_clients("--zenoh-config"),
             service: env!("CARGO_BIN_EXE_pendubot-adrc-service").into(),
-            python,
+            python: venv_python(),
         }
     }
 
@@ -226,15 +141,6 @@ impl Tools {
     }
 }
 
-/// A free TCP port on 127.0.0.1.
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
 /// The lab on this host: a directory with the certificates (`certs/`) and the
 /// configurations, where every command runs; removed on drop.
 struct Lab {
@@ -248,7 +154,7 @@ impl Lab {
     /// Makes the certificates with the guide's block and writes the router's,
     /// the service's and rig1's configurations.
     fn new() -> Lab {
-        let n = COUNTER.fetch_add(1, Ordering::SeqCst);
+        let n = next_number();
         let dir = std::env::temp_dir().join(format!("adrc-tls-{}x{n}", std::process::id()));
         let _ = fs::remove_dir_all(&dir);
         let certs = dir.join("certs");
@@ -328,7 +234,7 @@ impl Lab {
 
     /// Starts the router with the example configuration; returns once it listens.
     fn router(&self, tools: &Tools) -> Proc {
-        let mut router = Proc::start(self, tools, "zenohd", &command("router"), &[]);
+        let mut router = start(self, tools, "zenohd", &command("router"), &[]);
         router.wait_for(
             &format!("Zenoh can be reached at: {}", self.endpoint),
             Duration::from_secs(30),
@@ -338,7 +244,7 @@ impl Lab {
 
     /// Starts the service as the guide does; returns once it serves.
     fn service(&self, tools: &Tools) -> Proc {
-        let mut service = Proc::start(self, tools, "service", &command("service"), &[]);
+        let mut service = start(self, tools, "service", &command("service"), &[]);
         service.wait_for("pendubot-adrc-service: serving", Duration::from_secs(30));
         service
     }
@@ -351,125 +257,29 @@ impl Drop for Lab {
 }
 
 /// A program started in the lab's directory, its output in files; killed on drop.
-struct Proc {
-    what: String,
-    child: Child,
-    stdout: PathBuf,
-    stderr: PathBuf,
-    started: Instant,
+/// Starts the command line `cmd` of the guide in the lab, with `env` added; its
+/// output in the lab's directory.
+fn start(lab: &Lab, tools: &Tools, what: &str, cmd: &[String], env: &[(&str, String)]) -> Proc {
+    let words: Vec<String> = cmd.iter().map(|w| tools.word(w)).collect();
+    let mut command = Command::new(&words[0]);
+    command
+        .args(&words[1..])
+        .current_dir(&lab.dir)
+        .envs(env.iter().map(|(k, v)| (k, v)));
+    Proc::spawn(command, &lab.dir, what, format!("{what} ({})", cmd.join(" ")))
 }
 
-impl Proc {
-    fn start(lab: &Lab, tools: &Tools, what: &str, cmd: &[String], env: &[(&str, String)]) -> Proc {
-        let n = COUNTER.fetch_add(1, Ordering::SeqCst);
-        let stdout = lab.dir.join(format!("{what}-{n}.out"));
-        let stderr = lab.dir.join(format!("{what}-{n}.err"));
-        let words: Vec<String> = cmd.iter().map(|w| tools.word(w)).collect();
-        let child = Command::new(&words[0])
-            .args(&words[1..])
-            .current_dir(&lab.dir)
-            .env("NO_COLOR", "1")
-            .envs(env.iter().map(|(k, v)| (k, v)))
-            .stdin(Stdio::null())
-            .stdout(fs::File::create(&stdout).unwrap())
-            .stderr(fs::File::create(&stderr).unwrap())
-            .spawn()
-            .unwrap_or_else(|e| panic!("cannot start {what} ({}): {e}", cmd.join(" ")));
-        Proc {
-            what: format!("{what} ({})", cmd.join(" ")),
-            child,
-            stdout,
-            stderr,
-            started: Instant::now(),
-        }
-    }
-
-    fn stdout(&self) -> String {
-        plain(&fs::read_to_string(&self.stdout).unwrap_or_default())
-    }
-
-    fn stderr(&self) -> String {
-        plain(&fs::read_to_string(&self.stderr).unwrap_or_default())
-    }
-
-    /// All it said, for a message.
-    fn said(&self) -> String {
-        format!(
-            "--- {} stdout\n{}--- stderr\n{}",
-            self.what,
-            self.stdout(),
-            self.stderr()
-        )
-    }
-
-    /// The line that says `needle`, once it is in its stdout or stderr; panics if
-    /// it ends first or after `timeout`.
-    fn wait_for(&mut self, needle: &str, timeout: Duration) -> String {
-        let start = Instant::now();
-        loop {
-            let text = self.stdout() + &self.stderr();
-            if let Some(line) = text.lines().find(|l| l.contains(needle)) {
-                return line.to_owned();
-            }
-            if let Some(status) = self.child.try_wait().unwrap() {
-                panic!(
-                    "{} ended ({status}) before saying {needle:?}\n{}",
-                    self.what,
-                    self.said()
-                );
-            }
-            assert!(
-                start.elapsed() < timeout,
-                "{} did not say {needle:?} within {timeout:?}\n{}",
-                self.what,
-                self.said()
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-
-    /// Waits for it to end (killed, and a panic, after `timeout`); its exit status
-    /// and how long it ran.
-    fn finish(&mut self, timeout: Duration) -> (ExitStatus, Duration) {
-        loop {
-            if let Some(status) = self.child.try_wait().unwrap() {
-                return (status, self.started.elapsed());
-            }
-            if self.started.elapsed() >= timeout {
-                self.kill();
-                panic!(
-                    "{} did not end within {timeout:?}: killed\n{}",
-                    self.what,
-                    self.said()
-                );
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-    }
-
-    /// SIGTERM; its exit status.
-    fn terminate(&mut self) -> ExitStatus {
-        // SAFETY: kill has no memory preconditions; the pid is our child's.
-        unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
-        self.finish(self.started.elapsed() + Duration::from_secs(20)).0
-    }
-
-    fn kill(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        self.kill();
-    }
+/// Waits for `p` to end (killed, and a panic, after `timeout`): its exit status
+/// and how long it ran.
+fn finish(p: &mut Proc, timeout: Duration) -> (ExitStatus, Duration) {
+    let status = p.finish(timeout);
+    (status, p.ran_for())
 }
 
 /// Runs a command line of the guide in the lab to its end; it must succeed.
 fn run_ok(lab: &Lab, tools: &Tools, what: &str, cmd: &[String]) -> Proc {
-    let mut p = Proc::start(lab, tools, what, cmd, &[]);
-    let (status, took) = p.finish(Duration::from_secs(120));
+    let mut p = start(lab, tools, what, cmd, &[]);
+    let (status, took) = finish(&mut p, Duration::from_secs(120));
     println!("{what}: {status} in {took:.1?}: {}", cmd.join(" "));
     assert!(status.success(), "{what} failed: {status}\n{}", p.said());
     p
@@ -478,8 +288,8 @@ fn run_ok(lab: &Lab, tools: &Tools, what: &str, cmd: &[String]) -> Proc {
 /// Runs a client that must be refused: it fails with the program's own error
 /// (`pendubot: ...`, no panic); what it said on stderr, and how long it took.
 fn run_refused(lab: &Lab, tools: &Tools, what: &str, cmd: &[String]) -> (String, Duration) {
-    let mut p = Proc::start(lab, tools, what, cmd, &[]);
-    let (status, took) = p.finish(Duration::from_secs(60));
+    let mut p = start(lab, tools, what, cmd, &[]);
+    let (status, took) = finish(&mut p, Duration::from_secs(60));
     let said = p.stderr();
     println!(
         "{what}: {status} after {took:.1?}: {}\n  it said: {}",
@@ -529,20 +339,6 @@ with zenoh.open(zenoh.Config.from_file(config)) as session:
 print("heard", heard, flush=True)
 "#;
 
-/// A number field of the metrics JSON.
-fn metric(json: &str, key: &str) -> f64 {
-    let at = json
-        .find(&format!("\"{key}\":"))
-        .unwrap_or_else(|| panic!("no {key} in {json}"));
-    json[at + key.len() + 3..]
-        .split([',', '\n', '}'])
-        .next()
-        .unwrap()
-        .trim()
-        .parse()
-        .unwrap()
-}
-
 #[test]
 fn through_tls_and_access_control_the_guides_rig_runs_bit_identical() {
     let _turn = turn();
@@ -585,8 +381,8 @@ fn through_tls_and_access_control_the_guides_rig_runs_bit_identical() {
     // The rig in real time, under SCHED_FIFO. It runs to its end, or (a host
     // too loaded to answer 20 samples in a row in time) stops safely with the
     // rig's own error and its metrics written: either way it has run through TLS.
-    let mut rig = Proc::start(&lab, &tools, "rig", &command("rig"), &[]);
-    let (status, took) = rig.finish(Duration::from_secs(120));
+    let mut rig = start(&lab, &tools, "rig", &command("rig"), &[]);
+    let (status, took) = finish(&mut rig, Duration::from_secs(120));
     println!("rig: {status} in {took:.1?}");
     assert!(
         rig.stderr()
@@ -609,8 +405,8 @@ fn through_tls_and_access_control_the_guides_rig_runs_bit_identical() {
     lab.write("custom_rig.py", &block("custom_rig.py"));
     let python = vec![tools.python.display().to_string(), "custom_rig.py".to_owned()];
     let path = ("PYTHONPATH", repo().join("tests/python").display().to_string());
-    let mut custom = Proc::start(&lab, &tools, "custom rig", &python, &[path]);
-    let (status, took) = custom.finish(Duration::from_secs(120));
+    let mut custom = start(&lab, &tools, "custom rig", &python, &[path]);
+    let (status, took) = finish(&mut custom, Duration::from_secs(120));
     println!("custom rig: {status} in {took:.1?}: {}", custom.stdout().trim());
     assert!(status.success(), "the custom rig failed\n{}", custom.said());
     assert!(
@@ -630,7 +426,7 @@ fn through_tls_and_access_control_the_guides_rig_runs_bit_identical() {
     assert!(sessions(&service, "rig2").is_empty(), "{}", service.said());
     assert!(service.terminate().success(), "{}", service.said());
     assert!(
-        router.child.try_wait().unwrap().is_none(),
+        router.wait(Duration::ZERO).is_none(),
         "the router ended\n{}",
         router.said()
     );
@@ -655,7 +451,7 @@ fn the_router_refuses_another_instance_another_authority_no_certificate_and_an_i
         "stop",
     ]
     .map(String::from);
-    let mut impostor = Proc::start(&lab, &tools, "impostor", &python, &[]);
+    let mut impostor = start(&lab, &tools, "impostor", &python, &[]);
     impostor.wait_for("declared", Duration::from_secs(30));
     let cmd = with_flag(&through, "--out", "refused-impostor");
     let (said, _) = run_refused(&lab, &tools, "rig1 with an impostor's instance", &cmd);
@@ -664,7 +460,7 @@ fn the_router_refuses_another_instance_another_authority_no_certificate_and_an_i
         "{said}"
     );
     lab.write("stop", "");
-    let (status, _) = impostor.finish(Duration::from_secs(30));
+    let (status, _) = finish(&mut impostor, Duration::from_secs(30));
     assert!(status.success(), "{}", impostor.said());
     let heard = impostor.wait_for("heard", Duration::ZERO);
     println!("  the impostor (CN=rig1, declaring rig1's token and queryables): {heard}");

@@ -2,6 +2,8 @@
 //! ports and unique iceoryx2 prefixes, so tests run in parallel and leave nothing.
 #![allow(dead_code)]
 
+pub mod lab;
+
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
