@@ -125,6 +125,19 @@ impl ExperimentConfig {
         Ok(())
     }
 
+    /// The disturbance torques on [joint 1, joint 2] over the sample at `t`: the
+    /// pulses of `[[experiment.disturbances]]` on joint 2 and the Gaussian pulses
+    /// on both.
+    pub(crate) fn pushes_at(&self, t: f64) -> [f64; 2] {
+        let mut push = [0.0, disturbance::torque_at(&self.experiment.disturbances, t)];
+        let gaussian = &self.experiment.gaussian_pulses;
+        if !gaussian.is_empty() {
+            let g = disturbance::gaussian_torque_at(gaussian, t);
+            push = [g[0], push[1] + g[1]];
+        }
+        push
+    }
+
     /// The in-process controller of this configuration.
     pub fn controller(&self) -> Result<Controller, ControllerError> {
         Controller::new(&self.controller, self.schedule())
@@ -224,6 +237,15 @@ pub struct StepView<'a> {
     pub applied_tau1: f64,
 }
 
+/// The checked configuration's plant, at its initial state, and its sensors: what
+/// every loop over the experiment starts from.
+pub(crate) fn start(config: &ExperimentConfig) -> Result<(Plant, Sensors), ControllerError> {
+    config.validate()?;
+    let plant = Plant::new(config.plant)?;
+    let sensors = Sensors::new(config.sensor, plant.angles());
+    Ok((plant, sensors))
+}
+
 /// Runs the experiment with `link` as the controller, showing every sample to
 /// `observe` (which returns `false` to stop the run early) and keeping no trace.
 /// Returns the number of samples run. [`run`] is this loop with a trace.
@@ -232,13 +254,9 @@ pub fn run_observed(
     link: &mut dyn ControllerLink,
     observe: &mut dyn FnMut(&StepView<'_>) -> bool,
 ) -> Result<u64, RunError> {
-    config.validate()?;
-    let mut plant = Plant::new(config.plant).map_err(ControllerError::from)?;
-    let mut sensors = Sensors::new(config.sensor, plant.angles());
+    let (mut plant, mut sensors) = start(config)?;
     let ts = config.controller.sample_time;
     let steps = config.steps();
-    let pulses = &config.experiment.disturbances;
-    let gaussian = &config.experiment.gaussian_pulses;
 
     for k in 0..steps {
         let t = sample_instant(k, ts);
@@ -247,12 +265,7 @@ pub fn run_observed(
         let sample = link
             .exchange(k, t, measurement)
             .map_err(|source| RunError::Link { k, t, source })?;
-        let mut push = [0.0, disturbance::torque_at(pulses, t)];
-        if !gaussian.is_empty() {
-            let g = disturbance::gaussian_torque_at(gaussian, t);
-            push = [g[0], push[1] + g[1]];
-        }
-        let applied_tau1 = plant.advance_disturbed(sample.tau1, push, ts);
+        let applied_tau1 = plant.advance_disturbed(sample.tau1, config.pushes_at(t), ts);
         if !plant.state().iter().all(|v| v.is_finite()) {
             return Err(RunError::NonFinitePlant { k });
         }

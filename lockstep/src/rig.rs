@@ -8,12 +8,9 @@
 
 use std::time::{Duration, Instant};
 
-use adrc::{sample_instant, ControllerError, Measurement, Sample};
-use plant::disturbance;
-use plant::sensor::Sensors;
-use plant::Plant;
+use adrc::{sample_instant, Measurement, Sample};
 
-use crate::experiment::{ExperimentConfig, LinkError};
+use crate::experiment::{ExperimentConfig, LinkError, RunError};
 use crate::trace::{Metrics, RealtimeStats, Trace, TraceRow};
 
 /// A controller that a rig reaches without waiting for it.
@@ -78,19 +75,10 @@ impl RigOptions {
 /// Why a rig run ended before its end.
 #[derive(Debug, thiserror::Error)]
 pub enum RigError {
-    /// The configuration is invalid.
+    /// As a lockstep run ends: an invalid configuration, the link failing, the
+    /// plant's state not finite.
     #[error(transparent)]
-    Config(#[from] ControllerError),
-    /// The link failed (sending, or a refused sample).
-    #[error("controller link failed at sample {k} (t = {t} s): {source}")]
-    Link {
-        /// The sample.
-        k: u64,
-        /// Its time.
-        t: f64,
-        /// The link's error.
-        source: LinkError,
-    },
+    Run(#[from] RunError),
     /// Too many replies in a row came after their deadline: the rig applied zero
     /// torque and stopped.
     #[error(
@@ -108,12 +96,6 @@ pub enum RigError {
         t: f64,
         /// The deadline.
         deadline: Duration,
-    },
-    /// The plant's state became non-finite.
-    #[error("the plant's state is not finite at sample {k}")]
-    NonFinitePlant {
-        /// The sample.
-        k: u64,
     },
 }
 
@@ -165,13 +147,9 @@ pub fn run_rig(
     link: &mut dyn RigLink,
     options: RigOptions,
 ) -> Result<RigRun, RigError> {
-    config.validate()?;
-    let mut plant = Plant::new(config.plant).map_err(ControllerError::from)?;
-    let mut sensors = Sensors::new(config.sensor, plant.angles());
+    let (mut plant, mut sensors) = crate::experiment::start(config).map_err(RunError::from)?;
     let ts = config.controller.sample_time;
     let steps = config.steps();
-    let pulses = &config.experiment.disturbances;
-    let gaussian = &config.experiment.gaussian_pulses;
     let mut rows = Vec::with_capacity(steps.min(1 << 24) as usize);
     let mut counters = Counters::default();
     let mut applied_previous = 0.0;
@@ -193,7 +171,7 @@ pub fn run_rig(
         let answer = match answer {
             Ok(a) => a,
             Err(source) => {
-                stopped = Some(RigError::Link { k, t, source });
+                stopped = Some(RunError::Link { k, t, source }.into());
                 break;
             }
         };
@@ -221,19 +199,14 @@ pub fn run_rig(
         let give_up = counters.consecutive >= options.max_consecutive_misses;
         let tau1 = if give_up { 0.0 } else { sample.tau1 };
         let sample = Sample { tau1, ..sample };
-        let mut push = [0.0, disturbance::torque_at(pulses, t)];
-        if !gaussian.is_empty() {
-            let g = disturbance::gaussian_torque_at(gaussian, t);
-            push = [g[0], push[1] + g[1]];
-        }
-        plant.advance_disturbed(tau1, push, ts);
+        plant.advance_disturbed(tau1, config.pushes_at(t), ts);
         applied_previous = tau1;
         rows.push(TraceRow {
             applied,
             ..TraceRow::new(t, measurement, &state, sample)
         });
         if !plant.state().iter().all(|v| v.is_finite()) {
-            stopped = Some(RigError::NonFinitePlant { k });
+            stopped = Some(RunError::NonFinitePlant { k }.into());
             break;
         }
         if give_up {
