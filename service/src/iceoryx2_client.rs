@@ -16,15 +16,108 @@ use crate::wire::{
     names, Protocol, ResetReply, ResetReplyV2, StepReply, StepReplyV2, StepRequest, StepRequestV2,
 };
 
+/// How opening a port failed: `service` for a service that cannot be opened
+/// (its kind and its name), `port` for a port that cannot be created.
+struct OpenErrors<'a> {
+    service: &'a dyn Fn(&'static str, &str, &dyn std::fmt::Debug) -> ClientError,
+    port: &'a dyn Fn(&'static str, &dyn std::fmt::Debug) -> ClientError,
+}
+
+/// The events of one service: the notifier that says a request is there, and
+/// the listener of its reply event.
+struct Events {
+    notifier: IoxNotifier,
+    replies: IoxListener,
+}
+
+impl Events {
+    fn open(node: &Node<ipc::Service>, key: &str, errors: &OpenErrors<'_>) -> Result<Self, ClientError> {
+        let event = |name: &str| {
+            node.service_builder(&iox_name(name)?)
+                .event()
+                .open()
+                .map_err(|e| (errors.service)("event service", name, &e))
+        };
+        Ok(Self {
+            notifier: event(key)?
+                .notifier_builder()
+                .create()
+                .map_err(|e| (errors.port)("notifier", &e))?,
+            replies: event(&reply_event(key))?
+                .listener_builder()
+                .create()
+                .map_err(|e| (errors.port)("listener", &e))?,
+        })
+    }
+}
+
+/// The reset service of one protocol: its client port, its events, its key.
+struct ResetChannel {
+    port: ResetClientPort,
+    events: Events,
+    key: String,
+}
+
+impl ResetChannel {
+    fn open(node: &Node<ipc::Service>, key: String, errors: &OpenErrors<'_>) -> Result<Self, ClientError> {
+        let port = node
+            .service_builder(&iox_name(&key)?)
+            .request_response::<[u8], [u8]>()
+            .open()
+            .map_err(|e| (errors.service)("reset service", &key, &e))?
+            .client_builder()
+            .initial_max_slice_len(4096)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .create()
+            .map_err(|e| (errors.port)("reset client", &e))?;
+        Ok(Self {
+            port,
+            events: Events::open(node, &key, errors)?,
+            key,
+        })
+    }
+
+    /// Sends `payload` and waits (or spins) for the reply's bytes, at most
+    /// `timeout`.
+    fn exchange(&self, payload: &[u8], timeout: Duration, busy_poll: bool) -> Result<Vec<u8>, ClientError> {
+        if payload.len() > MAX_RESET_LEN {
+            return Err(ClientError::Transport(format!(
+                "reset payload of {} bytes exceeds {MAX_RESET_LEN}",
+                payload.len()
+            )));
+        }
+        let request = self
+            .port
+            .loan_slice_uninit(payload.len())
+            .map_err(|e| terr("reset loan")(&e))?;
+        let pending = request
+            .write_from_slice(payload)
+            .send()
+            .map_err(|e| terr("reset send")(&e))?;
+        self.events.notifier.notify().map_err(|e| terr("notify")(&e))?;
+        wait_until(&self.events.replies, Instant::now() + timeout, busy_poll, || {
+            Ok(pending
+                .receive()
+                .map_err(|e| terr("reset receive")(&e))?
+                .map(|r| r.payload().to_vec()))
+        })?
+        .ok_or_else(|| ClientError::Timeout {
+            what: self.key.clone(),
+            timeout,
+        })
+    }
+}
+
+/// `name` as an iceoryx2 service name.
+fn iox_name(name: &str) -> Result<ServiceName, ClientError> {
+    service_name(name).map_err(|e| ClientError::Transport(e.to_string()))
+}
+
 /// The v2 ports of an instance (present when the server serves v2).
 struct V2Ports {
     step: StepClientPortV2,
-    reset: ResetClientPort,
-    step_notifier: IoxNotifier,
-    reset_notifier: IoxNotifier,
-    step_replies: IoxListener,
-    reset_replies: IoxListener,
-    reset_key: String,
+    step_events: Events,
+    reset: ResetChannel,
     /// The request sent last, until its reply is taken or the next is sent.
     pending: Option<V2Pending>,
     /// Requests sent before it whose replies came too late to be taken: kept
@@ -51,13 +144,9 @@ impl V2Ports {
 /// An iceoryx2 connection to one instance.
 pub struct Iceoryx2Transport {
     step: StepClientPort,
-    reset: ResetClientPort,
-    step_notifier: IoxNotifier,
-    reset_notifier: IoxNotifier,
-    step_replies: IoxListener,
-    reset_replies: IoxListener,
+    step_events: Events,
+    reset: ResetChannel,
     step_key: String,
-    reset_key: String,
     timeout: Duration,
     busy_poll: bool,
     /// v2's ports, if the server serves v2 (`--protocols`).
@@ -77,56 +166,26 @@ fn terr(context: &str) -> impl Fn(&dyn std::fmt::Debug) -> ClientError + '_ {
 
 /// Opens the v2 services of `instance`; an error if the server does not serve them.
 fn open_v2(node: &Node<ipc::Service>, instance: &str) -> Result<V2Ports, ClientError> {
-    let fail = |what: &'static str| {
-        move |e: &dyn std::fmt::Debug| ClientError::Transport(format!("iceoryx2 v2 {what}: {e:?}"))
+    let fail =
+        |what: &str, e: &dyn std::fmt::Debug| ClientError::Transport(format!("iceoryx2 v2 {what}: {e:?}"));
+    let errors = OpenErrors {
+        service: &|kind, _name, e| fail(kind, e),
+        port: &|what, e| fail(what, e),
     };
-    let sname = |n: &str| service_name(n).map_err(|e| ClientError::Transport(e.to_string()));
     let (step_key, reset_key) = (Protocol::V2.step(instance), Protocol::V2.reset(instance));
     let step = node
-        .service_builder(&sname(&step_key)?)
+        .service_builder(&iox_name(&step_key)?)
         .request_response::<StepRequestV2, StepReplyV2>()
         .max_active_requests_per_client(crate::iox::V2_MAX_ACTIVE_REQUESTS)
         .open()
-        .map_err(|e| fail("step service")(&e))?
+        .map_err(|e| fail("step service", &e))?
         .client_builder()
         .create()
-        .map_err(|e| fail("step client")(&e))?;
-    let reset = node
-        .service_builder(&sname(&reset_key)?)
-        .request_response::<[u8], [u8]>()
-        .open()
-        .map_err(|e| fail("reset service")(&e))?
-        .client_builder()
-        .initial_max_slice_len(4096)
-        .allocation_strategy(AllocationStrategy::PowerOfTwo)
-        .create()
-        .map_err(|e| fail("reset client")(&e))?;
-    let event = |name: &str| {
-        node.service_builder(&sname(name)?)
-            .event()
-            .open()
-            .map_err(|e| fail("event service")(&e))
-    };
+        .map_err(|e| fail("step client", &e))?;
     Ok(V2Ports {
-        step_notifier: event(&step_key)?
-            .notifier_builder()
-            .create()
-            .map_err(|e| fail("notifier")(&e))?,
-        reset_notifier: event(&reset_key)?
-            .notifier_builder()
-            .create()
-            .map_err(|e| fail("notifier")(&e))?,
-        step_replies: event(&reply_event(&step_key))?
-            .listener_builder()
-            .create()
-            .map_err(|e| fail("listener")(&e))?,
-        reset_replies: event(&reply_event(&reset_key))?
-            .listener_builder()
-            .create()
-            .map_err(|e| fail("listener")(&e))?,
         step,
-        reset,
-        reset_key,
+        step_events: Events::open(node, &step_key, &errors)?,
+        reset: ResetChannel::open(node, reset_key, &errors)?,
         pending: None,
         late: std::collections::VecDeque::new(),
     })
@@ -145,61 +204,33 @@ impl Iceoryx2Transport {
             .node("pendubot-adrc-client")
             .map_err(|e| ClientError::Transport(e.to_string()))?;
         let step_key = names::step(instance);
-        let reset_key = names::reset(instance);
         let absent = |name: &str, e: &dyn std::fmt::Debug| {
             ClientError::NoServer(format!(
                 "iceoryx2 service {name} cannot be opened ({e:?}): is `pendubot-adrc-service --transport iceoryx2 --instance {instance}` running{}?",
                 options.prefix.as_ref().map_or(String::new(), |p| format!(" with prefix {p}"))
             ))
         };
-        let sname = |n: &str| service_name(n).map_err(|e| ClientError::Transport(e.to_string()));
+        let errors = OpenErrors {
+            service: &|_kind, name, e| absent(name, e),
+            port: &|what, e| terr(what)(e),
+        };
         let step = node
-            .service_builder(&sname(&step_key)?)
+            .service_builder(&iox_name(&step_key)?)
             .request_response::<StepRequest, StepReply>()
             .open()
             .map_err(|e| absent(&step_key, &e))?
             .client_builder()
             .create()
             .map_err(|e| terr("step client")(&e))?;
-        let reset = node
-            .service_builder(&sname(&reset_key)?)
-            .request_response::<[u8], [u8]>()
-            .open()
-            .map_err(|e| absent(&reset_key, &e))?
-            .client_builder()
-            .initial_max_slice_len(4096)
-            .allocation_strategy(AllocationStrategy::PowerOfTwo)
-            .create()
-            .map_err(|e| terr("reset client")(&e))?;
-        let event = |name: &str| {
-            node.service_builder(&sname(name)?)
-                .event()
-                .open()
-                .map_err(|e| absent(name, &e))
-        };
+        let step_events = Events::open(&node, &step_key, &errors)?;
+        let reset = ResetChannel::open(&node, names::reset(instance), &errors)?;
         let v2 = open_v2(&node, instance).ok();
         Ok(Self {
             v2,
-            step_notifier: event(&step_key)?
-                .notifier_builder()
-                .create()
-                .map_err(|e| terr("notifier")(&e))?,
-            reset_notifier: event(&reset_key)?
-                .notifier_builder()
-                .create()
-                .map_err(|e| terr("notifier")(&e))?,
-            step_replies: event(&reply_event(&step_key))?
-                .listener_builder()
-                .create()
-                .map_err(|e| terr("listener")(&e))?,
-            reset_replies: event(&reply_event(&reset_key))?
-                .listener_builder()
-                .create()
-                .map_err(|e| terr("listener")(&e))?,
             step,
+            step_events,
             reset,
             step_key,
-            reset_key,
             timeout,
             busy_poll: options.busy_poll,
             _node: node,
@@ -257,38 +288,20 @@ fn wait_until<T>(
 
 impl Transport for Iceoryx2Transport {
     fn reset(&mut self, payload: &[u8]) -> Result<ResetReply, ClientError> {
-        if payload.len() > MAX_RESET_LEN {
-            return Err(ClientError::Transport(format!(
-                "reset payload of {} bytes exceeds {MAX_RESET_LEN}",
-                payload.len()
-            )));
-        }
-        let request = self
-            .reset
-            .loan_slice_uninit(payload.len())
-            .map_err(|e| terr("reset loan")(&e))?;
-        let pending = request
-            .write_from_slice(payload)
-            .send()
-            .map_err(|e| terr("reset send")(&e))?;
-        self.reset_notifier.notify().map_err(|e| terr("notify")(&e))?;
-        let key = self.reset_key.clone();
-        let bytes = self.wait_for(&self.reset_replies, &key, || {
-            Ok(pending
-                .receive()
-                .map_err(|e| terr("reset receive")(&e))?
-                .map(|r| r.payload().to_vec()))
-        })?;
+        let bytes = self.reset.exchange(payload, self.timeout, self.busy_poll)?;
         ResetReply::decode(&bytes).ok_or_else(|| ClientError::BadReply {
-            what: key,
+            what: self.reset.key.clone(),
             detail: format!("{} bytes, not a reset reply", bytes.len()),
         })
     }
 
     fn step(&mut self, request: &StepRequest) -> Result<StepReply, ClientError> {
         let pending = self.step.send_copy(*request).map_err(|e| terr("step send")(&e))?;
-        self.step_notifier.notify().map_err(|e| terr("notify")(&e))?;
-        self.wait_for(&self.step_replies, &self.step_key, || {
+        self.step_events
+            .notifier
+            .notify()
+            .map_err(|e| terr("notify")(&e))?;
+        self.wait_for(&self.step_events.replies, &self.step_key, || {
             Ok(pending
                 .receive()
                 .map_err(|e| terr("step receive")(&e))?
@@ -303,36 +316,11 @@ impl Transport for Iceoryx2Transport {
     }
 
     fn reset_v2(&mut self, payload: &[u8]) -> Result<ResetReplyV2, ClientError> {
-        if payload.len() > MAX_RESET_LEN {
-            return Err(ClientError::Transport(format!(
-                "reset payload of {} bytes exceeds {MAX_RESET_LEN}",
-                payload.len()
-            )));
-        }
         let (timeout, busy_poll) = (self.timeout, self.busy_poll);
-        let v2 = self.v2()?;
-        let request = v2
-            .reset
-            .loan_slice_uninit(payload.len())
-            .map_err(|e| terr("reset loan")(&e))?;
-        let pending = request
-            .write_from_slice(payload)
-            .send()
-            .map_err(|e| terr("reset send")(&e))?;
-        v2.reset_notifier.notify().map_err(|e| terr("notify")(&e))?;
-        let key = v2.reset_key.clone();
-        let bytes = wait_until(&v2.reset_replies, Instant::now() + timeout, busy_poll, || {
-            Ok(pending
-                .receive()
-                .map_err(|e| terr("reset receive")(&e))?
-                .map(|r| r.payload().to_vec()))
-        })?
-        .ok_or_else(|| ClientError::Timeout {
-            what: key.clone(),
-            timeout,
-        })?;
+        let reset = &self.v2()?.reset;
+        let bytes = reset.exchange(payload, timeout, busy_poll)?;
         ResetReplyV2::decode(&bytes).ok_or_else(|| ClientError::BadReply {
-            what: key,
+            what: reset.key.clone(),
             detail: format!("{} bytes, not a v2 reset reply", bytes.len()),
         })
     }
@@ -349,7 +337,7 @@ impl Transport for Iceoryx2Transport {
         }
         v2.forget_answered();
         v2.pending = Some(v2.step.send_copy(*request).map_err(|e| terr("step send")(&e))?);
-        v2.step_notifier.notify().map_err(|e| terr("notify")(&e))?;
+        v2.step_events.notifier.notify().map_err(|e| terr("notify")(&e))?;
         Ok(())
     }
 
@@ -359,7 +347,7 @@ impl Transport for Iceoryx2Transport {
         let Some(pending) = &v2.pending else {
             return Ok(None);
         };
-        let reply = wait_until(&v2.step_replies, deadline, busy_poll, || {
+        let reply = wait_until(&v2.step_events.replies, deadline, busy_poll, || {
             Ok(pending
                 .receive()
                 .map_err(|e| terr("step receive")(&e))?
