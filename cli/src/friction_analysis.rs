@@ -79,19 +79,14 @@ impl Analysis {
     fn tangent(&self, viscous2: f64, s: f64) -> (DMatrix<f64>, DMatrix<f64>) {
         let plant = self.plant(viscous2);
         let (x, tau) = plant.upright_rest(s);
-        let (a, b) = plant.jacobian(&x, tau);
-        (
-            DMatrix::from_iterator(4, 4, a.iter().copied()),
-            DMatrix::from_iterator(4, 1, b.iter().copied()),
-        )
+        tangent_at(&plant, &x, tau)
     }
 
     /// max Re λ of the closed loop at `s`.
     fn abscissa(&self, viscous2: f64, s: f64) -> f64 {
-        let (a, b) = self.tangent(viscous2, s);
-        // The controller reads both angles.
-        let c = DMatrix::from_row_slice(2, 4, &[1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0]);
-        spectral_abscissa(&self.controller.close(&a, &b, &c)).unwrap_or(f64::NAN)
+        let plant = self.plant(viscous2);
+        let (x, tau) = plant.upright_rest(s);
+        abscissa_at(&self.controller, &plant, &x, tau)
     }
 
     /// max Re λ with joint 2 locked at `s`.
@@ -170,6 +165,24 @@ impl Analysis {
     }
 }
 
+/// `plant`'s tangent linearisation at `x` and `tau1`, as (A, b) for
+/// x = [θ1, θ2, θ̇1, θ̇2].
+fn tangent_at(plant: &Pendubot, x: &plant::State, tau1: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+    let (a, b) = plant.jacobian(x, tau1);
+    (
+        DMatrix::from_iterator(4, 4, a.iter().copied()),
+        DMatrix::from_iterator(4, 1, b.iter().copied()),
+    )
+}
+
+/// max Re λ of `controller` closed around `plant` linearised at `x`, `tau1`.
+fn abscissa_at(controller: &LinearRealisation, plant: &Pendubot, x: &plant::State, tau1: f64) -> f64 {
+    let (a, b) = tangent_at(plant, x, tau1);
+    // The controller reads both angles.
+    let c = DMatrix::from_row_slice(2, 4, &[1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0]);
+    spectral_abscissa(&controller.close(&a, &b, &c)).unwrap_or(f64::NAN)
+}
+
 /// The frozen closed loop along a run: max Re λ of the controller closed around
 /// the tangent linearisation of the plant at each state the run passes through.
 struct AlongRun {
@@ -198,24 +211,17 @@ fn along_run(
     let mut config = config.clone();
     config.plant.friction.viscous[1] = viscous2;
     let plant = Pendubot::new(&config.plant.params, config.plant.friction);
-    let c = DMatrix::from_row_slice(2, 4, &[1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0]);
     let mut points = Vec::new();
     let mut fell_at = None;
     let mut link = lockstep::InProcess(config.controller()?);
     // A run that diverges ends with an error; what it showed until then is kept.
     let _ = lockstep::run_observed(&config, &mut link, &mut |view| {
-        let x = view.next_state;
-        if (x[0] - std::f64::consts::FRAC_PI_2).abs() >= robustness::bounds::FALL
-            || x[1].abs() >= robustness::bounds::FALL
-        {
+        if robustness::fell(view.next_state) {
             fell_at = Some(view.t);
             return false;
         }
         if view.k % ALONG_RUN_EVERY == 0 {
-            let (a, b) = plant.jacobian(view.state, view.applied_tau1);
-            let a = DMatrix::from_iterator(4, 4, a.iter().copied());
-            let b = DMatrix::from_iterator(4, 1, b.iter().copied());
-            let abscissa = spectral_abscissa(&realisation.close(&a, &b, &c)).unwrap_or(f64::NAN);
+            let abscissa = abscissa_at(realisation, &plant, view.state, view.applied_tau1);
             points.push((view.t, view.state[0] - std::f64::consts::FRAC_PI_2, abscissa));
         }
         true

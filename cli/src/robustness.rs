@@ -45,6 +45,12 @@ pub mod bounds {
     pub const FINAL_RATE: f64 = 1.0;
 }
 
+/// Whether the Pendubot at `state` has fallen (the pass rule: |θ1 − π/2| or |θ2|
+/// reached [`bounds::FALL`]).
+pub fn fell(state: &plant::State) -> bool {
+    (state[0] - FRAC_PI_2).abs() >= bounds::FALL || state[1].abs() >= bounds::FALL
+}
+
 /// The six families, in the order of the scores.
 pub const FAMILIES: [&str; 6] = [
     "model",
@@ -307,7 +313,7 @@ pub fn evaluate(controller: &str, config: &ExperimentConfig) -> Outcome {
         last_tau = Some(tau);
         let ns = v.next_state;
         final_state = [ns[0] - FRAC_PI_2, ns[1], ns[2], ns[3]];
-        if (ns[0] - FRAC_PI_2).abs() >= bounds::FALL || ns[1].abs() >= bounds::FALL {
+        if fell(ns) {
             fall = Some(format!(
                 "fell at t = {:.3} s (theta1 - pi/2 = {:.3}, theta2 = {:.3} rad)",
                 v.t + ts,
