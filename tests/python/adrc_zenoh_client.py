@@ -87,37 +87,29 @@ def decode_reset_reply(data: bytes):
     return status, data[RESET_REPLY_HEAD.size:].decode("utf-8")
 
 
-def _connect(endpoint: str, prefix: str, instance: str, timeout: float, served: str):
-    """A zenoh session in client mode (no multicast scouting) to `endpoint`, once
-    the instance's liveliness token under `prefix` is there, and its step and
-    reset queriers: (session, step, reset). `served` completes the error message."""
-    config = zenoh.Config()
-    config.insert_json5("mode", '"client"')
-    config.insert_json5("connect/endpoints", json.dumps([endpoint]))
-    config.insert_json5("scouting/multicast/enabled", "false")
-    session = zenoh.open(config)
-    alive = f"{prefix}/{instance}/alive"
-    if not list(session.liveliness().get(alive, timeout=timeout)):
-        session.close()
-        raise ServiceError(f"no liveliness token {alive}: instance {instance} is not served{served} at {endpoint}")
-    options = dict(
-        timeout=timeout,
-        consolidation=zenoh.ConsolidationMode.NONE,
-        express=True,
-        target=zenoh.QueryTarget.BEST_MATCHING,
-    )
-    step = session.declare_querier(f"{prefix}/{instance}/step", **options)
-    reset = session.declare_querier(f"{prefix}/{instance}/reset", **options)
-    return session, step, reset
-
-
 class AdrcZenohClient:
     """One controller instance reached over zenoh (client mode, no multicast scouting)."""
 
     def __init__(self, endpoint: str, instance: str, timeout: float = 2.0):
         self.instance = instance
         self.timeout = timeout
-        self.session, self._step, self._reset = _connect(endpoint, PREFIX, instance, timeout, "")
+        config = zenoh.Config()
+        config.insert_json5("mode", '"client"')
+        config.insert_json5("connect/endpoints", json.dumps([endpoint]))
+        config.insert_json5("scouting/multicast/enabled", "false")
+        self.session = zenoh.open(config)
+        alive = f"{PREFIX}/{instance}/alive"
+        if not list(self.session.liveliness().get(alive, timeout=timeout)):
+            self.session.close()
+            raise ServiceError(f"no liveliness token {alive}: instance {instance} is not served at {endpoint}")
+        options = dict(
+            timeout=timeout,
+            consolidation=zenoh.ConsolidationMode.NONE,
+            express=True,
+            target=zenoh.QueryTarget.BEST_MATCHING,
+        )
+        self._step = self.session.declare_querier(f"{PREFIX}/{instance}/step", **options)
+        self._reset = self.session.declare_querier(f"{PREFIX}/{instance}/reset", **options)
 
     def _ask(self, querier, payload: bytes) -> bytes:
         for reply in querier.get(payload=payload):
@@ -246,9 +238,23 @@ class AdrcZenohClientV2:
         self.timeout = timeout
         # The id of the session this client started (None before a reset).
         self.session_id: Optional[int] = None
-        self.session, self._step, self._reset = _connect(
-            endpoint, PREFIX_V2, instance, timeout, " with protocol v2"
+        config = zenoh.Config()
+        config.insert_json5("mode", '"client"')
+        config.insert_json5("connect/endpoints", json.dumps([endpoint]))
+        config.insert_json5("scouting/multicast/enabled", "false")
+        self.session = zenoh.open(config)
+        alive = f"{PREFIX_V2}/{instance}/alive"
+        if not list(self.session.liveliness().get(alive, timeout=timeout)):
+            self.session.close()
+            raise ServiceError(f"no liveliness token {alive}: instance {instance} is not served with protocol v2 at {endpoint}")
+        options = dict(
+            timeout=timeout,
+            consolidation=zenoh.ConsolidationMode.NONE,
+            express=True,
+            target=zenoh.QueryTarget.BEST_MATCHING,
         )
+        self._step = self.session.declare_querier(f"{PREFIX_V2}/{instance}/step", **options)
+        self._reset = self.session.declare_querier(f"{PREFIX_V2}/{instance}/reset", **options)
         # Replies of send_step, (arrival time.monotonic(), payload bytes or None, error bytes or None).
         self._replies: "queue.Queue" = queue.Queue()
         # When the reply receive_step returned last arrived (time.monotonic()).
