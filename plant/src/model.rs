@@ -82,6 +82,16 @@ impl Pendubot {
         &self.betas
     }
 
+    /// The joint friction of the model.
+    pub fn friction(&self) -> &Friction {
+        &self.friction
+    }
+
+    /// Gravity g of the model (m/s²).
+    pub fn gravity_acceleration(&self) -> f64 {
+        self.g
+    }
+
     /// M(q) of (1).
     #[inline]
     pub fn mass_matrix(&self, theta2: f64) -> Matrix2<f64> {
