@@ -260,6 +260,17 @@ pub struct Outcome {
 /// Runs `config` with `controller` and judges it. e_f is computed from the true
 /// angles with the controller's nominal flat output (6).
 pub fn evaluate(controller: &str, config: &ExperimentConfig) -> Outcome {
+    evaluate_link(config, || {
+        baselines::link(controller, config).map_err(|e| e.to_string())
+    })
+}
+
+/// Runs `config` with the controller that `make` builds and judges it by the
+/// suite's rules, as [`evaluate`] does; a build error is the run's reason.
+pub fn evaluate_link<F>(config: &ExperimentConfig, make: F) -> Outcome
+where
+    F: FnOnce() -> Result<Box<dyn lockstep::ControllerLink + Send>, String>,
+{
     let started = Instant::now();
     let mut o = Outcome {
         max_ef: [0.0; 3],
@@ -275,10 +286,10 @@ pub fn evaluate(controller: &str, config: &ExperimentConfig) -> Outcome {
     let c1 = lin.flat_theta1_coefficient();
     let ts = config.controller.sample_time;
     let last_from = config.experiment.duration - bounds::LAST_WINDOW;
-    let mut link = match baselines::link(controller, config) {
+    let mut link = match make() {
         Ok(l) => l,
         Err(e) => {
-            o.reason = e.to_string();
+            o.reason = e;
             return o;
         }
     };
