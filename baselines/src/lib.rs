@@ -11,12 +11,14 @@
 //! [`riccati`] is the discrete Riccati solver, written once for both LQR gains.
 
 pub mod lqr;
+pub mod preview;
 pub mod riccati;
 
 use adrc::Discretisation;
 use lockstep::{ControllerLink, ExperimentConfig, InProcess};
 
 pub use lqr::{Lqr, LqrError, LqrTuning};
+pub use preview::{PreviewError, PreviewLqr, PreviewTuning};
 
 /// Why a controller of the suite cannot be made.
 #[derive(Debug, thiserror::Error)]
