@@ -18,6 +18,10 @@ use plant::{Friction, Pendubot};
 use plotters::prelude::*;
 use serde_json::{json, Value};
 
+use baselines::{PreviewLqr, PreviewTuning};
+use lockstep::ExperimentConfig;
+use rayon::prelude::*;
+
 use crate::robustness::{self, MODEL_ROWS};
 
 /// `pendubot friction-analysis`.
@@ -290,6 +294,73 @@ fn suite_grid(parameter: &str) -> Vec<f64> {
     robustness::linspace(lo, hi, n)
 }
 
+/// The preview tracker (`baselines::preview`) on one joint-2 friction of the
+/// plant, told `told` (the suite's configuration otherwise), judged by the suite's
+/// rules.
+fn preview_run(config: &ExperimentConfig, plant_friction: Friction, told: Friction) -> robustness::Outcome {
+    let mut c = config.clone();
+    c.plant.friction = plant_friction;
+    robustness::evaluate_link(&c, || {
+        let cc = &c.controller;
+        PreviewLqr::new(
+            &cc.model,
+            told,
+            &c.schedule(),
+            cc.sample_time,
+            c.experiment.duration,
+            cc.torque_limit,
+            &PreviewTuning::default(),
+        )
+        .map(|p| Box::new(p) as Box<dyn lockstep::ControllerLink + Send>)
+        .map_err(|e| e.to_string())
+    })
+}
+
+fn outcome_json(o: &robustness::Outcome) -> Value {
+    json!({
+        "pass": o.pass,
+        "reason": o.reason,
+        "max_abs_ef_before_22s": o.max_ef[0],
+        "max_abs_ef_from_22s": o.max_ef[1],
+        "max_abs_ef_last_5s": o.max_ef[2],
+        "max_abs_tau1": o.max_tau,
+    })
+}
+
+/// The preview tracker on the suite's joint-2 rows (`parameter` viscous2 or
+/// coulomb2, values `grid`), told no friction and told the plant's.
+fn preview_rows(config: &ExperimentConfig, parameter: &str, grid: &[f64]) -> Vec<Value> {
+    let friction_of = |v: f64| {
+        let mut f = config.plant.friction;
+        match parameter {
+            "viscous2" => f.viscous[1] = v,
+            _ => f.coulomb[1] = v,
+        }
+        f
+    };
+    let nothing = Friction {
+        coulomb_velocity: config.plant.friction.coulomb_velocity,
+        ..Friction::default()
+    };
+    let runs: Vec<(robustness::Outcome, robustness::Outcome)> = grid
+        .par_iter()
+        .map(|&v| {
+            let f = friction_of(v);
+            (preview_run(config, f, nothing), preview_run(config, f, f))
+        })
+        .collect();
+    grid.iter()
+        .zip(&runs)
+        .map(|(v, (blind, told))| {
+            json!({
+                parameter: v,
+                "told_nothing": outcome_json(blind),
+                "told_the_friction": outcome_json(told),
+            })
+        })
+        .collect()
+}
+
 fn complex_json(z: &[Complex<f64>]) -> Value {
     json!(z
         .iter()
@@ -387,6 +458,10 @@ pub fn main(args: &FrictionArgs) -> anyhow::Result<()> {
             })
         })
         .collect();
+    let preview = json!({
+        "viscous2": preview_rows(&config, "viscous2", &viscous),
+        "coulomb2": preview_rows(&config, "coulomb2", &coulomb),
+    });
     let result = json!({
         "viscous_grid": viscous,
         "rest_configurations": rests,
@@ -402,6 +477,7 @@ pub fn main(args: &FrictionArgs) -> anyhow::Result<()> {
         "disturbance_onset": onset,
         "tracking_floor": floor,
         "along_run": along,
+        "preview": preview,
     });
 
     if !args.no_plots {
@@ -519,6 +595,49 @@ fn print_tables(r: &Value) {
             cells.join(", ")
         );
     }
+    print_floor(r);
+    print_preview(r);
+}
+
+/// The preview tracker's table: verdict and max |e_f| before 22 s, told no friction
+/// and told the plant's.
+fn print_preview(r: &Value) {
+    println!("\nthe preview tracker (stable inversion + TV-LQR), the suite's pass rule; max |e_f| before 22 s, from 22 s (rad):");
+    for parameter in ["viscous2", "coulomb2"] {
+        let rows = r["preview"][parameter].as_array().cloned().unwrap_or_default();
+        let passed = |key: &str| rows.iter().filter(|row| row[key]["pass"] == json!(true)).count();
+        println!(
+            "  {parameter}: told nothing {} of {} pass, told the friction {} of {}",
+            passed("told_nothing"),
+            rows.len(),
+            passed("told_the_friction"),
+            rows.len()
+        );
+        for row in rows.iter().step_by(2) {
+            let cell = |key: &str| {
+                let o = &row[key];
+                let verdict = if o["pass"] == json!(true) {
+                    "pass".to_owned()
+                } else {
+                    o["reason"].as_str().unwrap_or("").chars().take(48).collect()
+                };
+                format!(
+                    "{:.4} / {:.4} {verdict}",
+                    o["max_abs_ef_before_22s"].as_f64().unwrap_or(f64::NAN),
+                    o["max_abs_ef_from_22s"].as_f64().unwrap_or(f64::NAN)
+                )
+            };
+            println!(
+                "    {:.4}: told nothing {}; told it {}",
+                row[parameter].as_f64().unwrap_or(f64::NAN),
+                cell("told_nothing"),
+                cell("told_the_friction")
+            );
+        }
+    }
+}
+
+fn print_floor(r: &Value) {
     println!(
         "\nmax |e_f| before {} s left by an ideal controller but for the zero's all-pass factor:",
         r["disturbance_onset"]

@@ -7,6 +7,7 @@ mod common;
 use common::pendubot;
 
 use std::path::PathBuf;
+use std::sync::OnceLock;
 
 use serde_json::Value;
 
@@ -16,10 +17,14 @@ fn temp_dir(name: &str) -> PathBuf {
     dir
 }
 
-fn analysis() -> Value {
-    let out = pendubot(&["friction-analysis", "--json", "--no-plots"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    serde_json::from_slice(&out.stdout).expect("stdout is the JSON")
+/// The analysis of the suite's configuration, run once for the tests of this file.
+fn analysis() -> &'static Value {
+    static ANALYSIS: OnceLock<Value> = OnceLock::new();
+    ANALYSIS.get_or_init(|| {
+        let out = pendubot(&["friction-analysis", "--json", "--no-plots"]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice(&out.stdout).expect("stdout is the JSON")
+    })
 }
 
 fn f(v: &Value) -> f64 {
@@ -218,4 +223,37 @@ fn the_frozen_loop_loses_its_margin_in_the_moves() {
     let points = series(damped);
     assert!(window(&points, 7.0, 10.4) < 0.0);
     assert!(window(&points, 10.5, fell) > 2.0 * window(&series(nominal), 10.5, 13.0));
+}
+
+/// The preview tracker, told the plant's joint-2 viscous coefficient, passes every
+/// viscous row under the suite's rule; told nothing, it loses them from 0.0048 on,
+/// as the paper's controller does. Told a Coulomb friction, its inversion does not
+/// converge, and it says so.
+#[test]
+fn preview_with_the_friction_known_passes_every_viscous_row() {
+    let r = analysis();
+    let rows = r["preview"]["viscous2"].as_array().unwrap();
+    assert_eq!(rows.len(), 21);
+    for row in rows {
+        let told = &row["told_the_friction"];
+        assert_eq!(told["pass"], true, "{row}");
+        assert!(f(&told["max_abs_ef_before_22s"]) < 0.01, "{row}");
+        assert!(f(&told["max_abs_tau1"]) <= 5.5, "{row}");
+    }
+    let nominal = &rows[0]["told_nothing"];
+    assert_eq!(nominal["pass"], true);
+    assert!(f(&nominal["max_abs_ef_before_22s"]) < 0.005, "{nominal}");
+    let blind: Vec<bool> = rows
+        .iter()
+        .map(|row| row["told_nothing"]["pass"] == true)
+        .collect();
+    assert!(blind[..2].iter().all(|p| *p), "{blind:?}");
+    assert!(blind[4..].iter().all(|p| !*p), "{blind:?}");
+
+    let coulomb = r["preview"]["coulomb2"].as_array().unwrap();
+    assert_eq!(coulomb[0]["told_the_friction"]["pass"], true);
+    for row in &coulomb[1..] {
+        let reason = row["told_the_friction"]["reason"].as_str().unwrap();
+        assert!(reason.contains("stable inversion did not converge"), "{row}");
+    }
 }
