@@ -10,8 +10,10 @@
 //!
 //! [`riccati`] is the discrete Riccati solver, written once for both LQR gains.
 
+pub mod identify;
 pub mod lqr;
 pub mod preview;
+pub mod probing;
 pub mod riccati;
 
 use adrc::Discretisation;
@@ -19,12 +21,13 @@ use lockstep::{ControllerLink, ExperimentConfig, InProcess};
 
 pub use lqr::{Lqr, LqrError, LqrTuning};
 pub use preview::{PreviewError, PreviewLqr, PreviewTuning};
+pub use probing::ProbingPreview;
 
 /// Why a controller of the suite cannot be made.
 #[derive(Debug, thiserror::Error)]
 pub enum BaselineError {
     /// The name is none of [`CONTROLLERS`].
-    #[error("unknown controller {0:?}: the controllers are adrc, adrc-zoh, lqr")]
+    #[error("unknown controller {0:?}: the controllers are adrc, adrc-zoh, lqr, preview")]
     Unknown(String),
     /// The ADRC of the configuration cannot be built.
     #[error(transparent)]
@@ -32,10 +35,13 @@ pub enum BaselineError {
     /// The LQR cannot be built.
     #[error(transparent)]
     Lqr(#[from] LqrError),
+    /// The preview tracker cannot be built.
+    #[error(transparent)]
+    Preview(#[from] PreviewError),
 }
 
 /// The controllers of the suite, by name.
-pub const CONTROLLERS: [&str; 3] = ["adrc", "adrc-zoh", "lqr"];
+pub const CONTROLLERS: [&str; 4] = ["adrc", "adrc-zoh", "lqr", "preview"];
 
 /// Whether `name` is a controller of the suite.
 pub fn is_controller(name: &str) -> bool {
@@ -50,7 +56,7 @@ pub fn configure(name: &str, config: &mut ExperimentConfig) -> Result<(), Baseli
     match name {
         "adrc" => config.controller.discretisation = Discretisation::ForwardEuler,
         "adrc-zoh" => config.controller.discretisation = Discretisation::ZeroOrderHold,
-        "lqr" => {}
+        "lqr" | "preview" => {}
         other => return Err(BaselineError::Unknown(other.to_owned())),
     }
     Ok(())
@@ -71,6 +77,17 @@ pub fn link(name: &str, config: &ExperimentConfig) -> Result<Box<dyn ControllerL
                 &LqrTuning::default(),
             )?;
             Ok(Box::new(lqr))
+        }
+        "preview" => {
+            let c = &config.controller;
+            let preview = ProbingPreview::new(
+                &c.model,
+                config.schedule(),
+                c.sample_time,
+                config.experiment.duration,
+                c.torque_limit,
+            )?;
+            Ok(Box::new(preview))
         }
         other => Err(BaselineError::Unknown(other.to_owned())),
     }

@@ -51,7 +51,7 @@
 
 use std::f64::consts::FRAC_PI_2;
 
-use nalgebra::{DMatrix, Matrix2x4, Matrix4, Matrix4x2, RowVector4, Vector2, Vector4};
+use nalgebra::{DMatrix, Matrix2x4, Matrix4, RowVector4, SMatrix, SVector, Vector2, Vector4};
 
 use adrc::{Measurement, PhysicalParams, Sample, Schedule};
 use lockstep::{ControllerLink, LinkError};
@@ -153,52 +153,7 @@ pub fn stable_inversion(
         .iter()
         .map(|f| FRAC_PI_2 + (f[0] - b.b2 * f[2] / (g * b.b5)) / (c_f1 - 1.0))
         .collect();
-    let passive = |t: [f64; 3], k: usize| {
-        let w1 = (t[2] - t[0]) / (2.0 * h);
-        let a1 = (t[2] - 2.0 * t[1] + t[0]) / (h * h);
-        rows(model, c_f1, &f[k], t[1], w1, a1).0[1]
-    };
-    let (mut lower, mut diag, mut upper, mut rhs) = (
-        vec![0.0; n + 1],
-        vec![1.0; n + 1],
-        vec![0.0; n + 1],
-        vec![0.0; n + 1],
-    );
-    let mut largest = f64::INFINITY;
-    for _ in 0..NEWTON_ITERATIONS {
-        largest = 0.0;
-        for k in 1..n {
-            let t = [theta1[k - 1], theta1[k], theta1[k + 1]];
-            let r = passive(t, k);
-            largest = largest.max(r.abs());
-            rhs[k] = -r;
-            let e = 1e-7;
-            for (j, slot) in [&mut lower[k], &mut diag[k], &mut upper[k]]
-                .into_iter()
-                .enumerate()
-            {
-                let mut d = t;
-                d[j] += e;
-                *slot = (passive(d, k) - r) / e;
-            }
-        }
-        if !largest.is_finite() {
-            break;
-        }
-        if largest < NEWTON_TOLERANCE {
-            break;
-        }
-        let step = solve_tridiagonal(&lower, &diag, &upper, &rhs);
-        let biggest = step.iter().fold(0.0_f64, |m, s| m.max(s.abs()));
-        let scale = if biggest > NEWTON_MAX_STEP {
-            NEWTON_MAX_STEP / biggest
-        } else {
-            1.0
-        };
-        for (t, s) in theta1.iter_mut().zip(&step) {
-            *t += scale * s;
-        }
-    }
+    let largest = newton(model, c_f1, &f, h, &mut theta1);
     if largest.is_nan() || largest >= NEWTON_TOLERANCE {
         return Err(PreviewError::NoConvergence(largest));
     }
@@ -224,6 +179,69 @@ pub fn stable_inversion(
         reference.torques.push(r[0]);
     }
     Ok(reference)
+}
+
+/// The passive row's residual at every interior sample for θ1 = `theta1`.
+fn residuals(model: &Pendubot, c_f1: f64, f: &[[f64; 5]], h: f64, theta1: &[f64]) -> Vec<f64> {
+    let n = theta1.len() - 1;
+    let mut r = vec![0.0; n + 1];
+    for k in 1..n {
+        r[k] = passive_residual(model, c_f1, &f[k], h, [theta1[k - 1], theta1[k], theta1[k + 1]]);
+    }
+    r
+}
+
+/// The passive row at sample k from θ1 at k − 1, k, k + 1 (central differences).
+fn passive_residual(model: &Pendubot, c_f1: f64, f: &[f64; 5], h: f64, t: [f64; 3]) -> f64 {
+    let w1 = (t[2] - t[0]) / (2.0 * h);
+    let a1 = (t[2] - 2.0 * t[1] + t[0]) / (h * h);
+    rows(model, c_f1, f, t[1], w1, a1).0[1]
+}
+
+fn largest_of(r: &[f64]) -> f64 {
+    r.iter()
+        .fold(0.0_f64, |m, v| if v.is_nan() { f64::NAN } else { m.max(v.abs()) })
+}
+
+/// Newton's method on the passive row for θ1 at the interior samples (the ends
+/// stay), each step scaled to move no θ1 by more than [`NEWTON_MAX_STEP`]. Returns
+/// the largest residual at the end (N·m).
+fn newton(model: &Pendubot, c_f1: f64, f: &[[f64; 5]], h: f64, theta1: &mut [f64]) -> f64 {
+    let n = theta1.len() - 1;
+    let (mut lower, mut diag, mut upper) = (vec![0.0; n + 1], vec![1.0; n + 1], vec![0.0; n + 1]);
+    let mut r = residuals(model, c_f1, f, h, theta1);
+    let mut largest = largest_of(&r);
+    for _ in 0..NEWTON_ITERATIONS {
+        if largest.is_nan() || largest < NEWTON_TOLERANCE {
+            break;
+        }
+        for k in 1..n {
+            let t = [theta1[k - 1], theta1[k], theta1[k + 1]];
+            let e = 1e-7;
+            for (j, slot) in [&mut lower[k], &mut diag[k], &mut upper[k]]
+                .into_iter()
+                .enumerate()
+            {
+                let mut d = t;
+                d[j] += e;
+                *slot = (passive_residual(model, c_f1, &f[k], h, d) - r[k]) / e;
+            }
+        }
+        let rhs: Vec<f64> = r.iter().map(|v| -v).collect();
+        let step = solve_tridiagonal(&lower, &diag, &upper, &rhs);
+        let biggest = step.iter().fold(0.0_f64, |m, s| m.max(s.abs()));
+        let scale = if biggest > NEWTON_MAX_STEP {
+            NEWTON_MAX_STEP / biggest
+        } else {
+            1.0
+        };
+        for (t, s) in theta1.iter_mut().zip(&step) {
+            *t += scale * s;
+        }
+        r = residuals(model, c_f1, f, h, theta1);
+        largest = largest_of(&r);
+    }
+    largest
 }
 
 /// Solves the tridiagonal system with sub-, main and super-diagonals `lower`,
@@ -269,20 +287,54 @@ pub struct PreviewTuning {
     pub qo_rate: f64,
     /// The estimator's measurement noise variance of each angle (rad²).
     pub ro_angle: f64,
+    /// The estimator's process noise on a torque disturbance d1 at joint 1, which
+    /// the law cancels (per sample, (N·m)²); 0: no such estimate.
+    pub qo_torque: f64,
 }
 
 impl Default for PreviewTuning {
-    /// The tuning of docs/FRICTION.md: a heavy weight on link 1's rate and on the
-    /// flat output, the least that lets the tracker that knows b = 0.024 N·m·s/rad
-    /// recover from the suite's push at 22 s (lighter weights on θ̇1 lose it); the
-    /// estimator of [`crate::lqr`].
+    /// [`PreviewTuning::heavy`].
     fn default() -> Self {
+        Self::heavy()
+    }
+}
+
+impl PreviewTuning {
+    /// A heavy weight on link 1's rate and on the flat output: with it the tracker
+    /// that knows b = 0.024 N·m·s/rad recovers from the suite's push at 22 s
+    /// (docs/FRICTION.md; q_θ̇1 = q_f = 100 loses the row at 0.024). The estimator is
+    /// [`crate::lqr`]'s, with a joint-1 torque disturbance (process noise 10⁻⁴).
+    pub fn heavy() -> Self {
         Self {
             q: [1.0, 1.0, 1000.0, 1.0],
             q_flat: 1000.0,
+            ..Self::light()
+        }
+    }
+
+    /// The weights of [`crate::lqr`] (Q = diag(1, 1, 0.01, 0.01), R = 1), for little
+    /// or no joint-2 friction: gentler on noise and delay than [`Self::heavy`].
+    pub fn light() -> Self {
+        Self {
+            q: [1.0, 1.0, 0.01, 0.01],
+            q_flat: 0.0,
             r: 1.0,
             qo_rate: 1e-2,
             ro_angle: 1e-6,
+            qo_torque: 1e-4,
+        }
+    }
+
+    /// `self` + s (`other` − `self`), weight by weight.
+    pub fn towards(&self, other: &Self, s: f64) -> Self {
+        let mix = |a: f64, b: f64| a + s * (b - a);
+        Self {
+            q: std::array::from_fn(|i| mix(self.q[i], other.q[i])),
+            q_flat: mix(self.q_flat, other.q_flat),
+            r: mix(self.r, other.r),
+            qo_rate: mix(self.qo_rate, other.qo_rate),
+            ro_angle: mix(self.ro_angle, other.ro_angle),
+            qo_torque: mix(self.qo_torque, other.qo_torque),
         }
     }
 }
@@ -296,9 +348,10 @@ pub struct PreviewLqr {
     torque_limit: Option<f64>,
     reference: Reference,
     gains: Vec<RowVector4<f64>>,
-    estimator_gain: Matrix4x2<f64>,
-    x_hat: Vector4<f64>,
+    estimator_gain: SMatrix<f64, 5, 2>,
+    x_hat: SVector<f64, 5>,
     sample: u64,
+    state_estimate: State,
 }
 
 impl PreviewLqr {
@@ -341,21 +394,30 @@ impl PreviewLqr {
             p = (p + p.transpose()) / 2.0;
             gains[k] = gain;
         }
-        // The estimator: steady-state Kalman gain at the first reference point.
-        let (phi0, _) = linearised(0);
-        let c = DMatrix::from_row_slice(2, 4, &[1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0]);
+        // The estimator: steady-state Kalman gain at the first reference point, on
+        // [δx; d1] with d1 a torque at joint 1 (a random walk).
+        let (phi0, psi0) = linearised(0);
+        let phi_a = DMatrix::from_fn(5, 5, |i, j| match (i < 4, j < 4) {
+            (true, true) => phi0[(i, j)],
+            (true, false) => psi0[i],
+            (false, false) => 1.0,
+            (false, true) => 0.0,
+        });
+        let c = DMatrix::from_row_slice(2, 5, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
         let qo = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![
             0.0,
             0.0,
             tuning.qo_rate,
             tuning.qo_rate,
+            tuning.qo_torque,
         ]));
         let ro = DMatrix::<f64>::identity(2, 2) * tuning.ro_angle;
-        let po = dare(&to_d(&phi0).transpose(), &c.transpose(), &qo, &ro)?;
+        let po = dare(&phi_a.transpose(), &c.transpose(), &qo, &ro)?;
         let s = (&c * &po * c.transpose() + ro)
             .try_inverse()
             .ok_or(PreviewError::Singular)?;
         let m = &po * c.transpose() * s;
+        let first = reference.states[0];
         Ok(Self {
             model: plant_model,
             c_f1,
@@ -363,15 +425,43 @@ impl PreviewLqr {
             torque_limit,
             reference,
             gains,
-            estimator_gain: Matrix4x2::from_fn(|i, j| m[(i, j)]),
-            x_hat: Vector4::zeros(),
+            estimator_gain: SMatrix::<f64, 5, 2>::from_fn(|i, j| m[(i, j)]),
+            x_hat: SVector::<f64, 5>::zeros(),
             sample: 0,
+            state_estimate: first,
         })
     }
 
     /// The reference the tracker follows.
     pub fn reference(&self) -> &Reference {
         &self.reference
+    }
+
+    /// Index of the next sample.
+    pub fn sample_index(&self) -> u64 {
+        self.sample
+    }
+
+    /// The estimate x̄ = x* + δx̄ of the state at the last sample.
+    pub fn state_estimate(&self) -> State {
+        self.state_estimate
+    }
+
+    /// Takes over from `other` at its next sample: the same sample index, and its
+    /// prediction of the state and of the joint-1 torque disturbance, now as a
+    /// deviation from this tracker's reference.
+    pub fn take_over(&mut self, other: &PreviewLqr) {
+        let last = |r: &Reference| r.states.len() - 1;
+        let at = |r: &Reference| usize::try_from(other.sample).map_or(last(r), |k| k.min(last(r)));
+        let theirs = other.reference.states[at(&other.reference)];
+        let ours = self.reference.states[at(&self.reference)];
+        let mut x_hat = other.x_hat;
+        for i in 0..4 {
+            x_hat[i] += theirs[i] - ours[i];
+        }
+        self.x_hat = x_hat;
+        self.sample = other.sample;
+        self.state_estimate = other.state_estimate;
     }
 
     /// One sample: τ_k from the measured angles, then the estimator advanced.
@@ -385,8 +475,11 @@ impl PreviewLqr {
         let tau_ref = self.reference.torques[k];
         let c = Matrix2x4::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0);
         let y = Vector2::new(m.theta1 - x_ref[0], m.theta2 - x_ref[1]);
-        let x_bar = self.x_hat + self.estimator_gain * (y - c * self.x_hat);
-        let demanded = tau_ref - (self.gains[k] * x_bar)[0];
+        let predicted: Vector4<f64> = self.x_hat.fixed_rows::<4>(0).into_owned();
+        let x_bar = self.x_hat + self.estimator_gain * (y - c * predicted);
+        let dx: Vector4<f64> = x_bar.fixed_rows::<4>(0).into_owned();
+        let d1 = x_bar[4];
+        let demanded = tau_ref - (self.gains[k] * dx)[0] - d1;
         let tau1 = match self.torque_limit {
             Some(l) => demanded.clamp(-l, l),
             None => demanded,
@@ -396,7 +489,9 @@ impl PreviewLqr {
         }
         let (a, b) = self.model.jacobian(&x_ref, tau_ref);
         let (phi, psi) = hold(&a, &b, self.sample_time);
-        self.x_hat = phi * x_bar + psi * (tau1 - tau_ref);
+        let next = phi * dx + psi * (tau1 - tau_ref + d1);
+        self.state_estimate = std::array::from_fn(|i| x_ref[i] + dx[i]);
+        self.x_hat = SVector::<f64, 5>::new(next[0], next[1], next[2], next[3], d1);
         self.sample += 1;
         let flat_output = self.c_f1 * (m.theta1 - FRAC_PI_2) + m.theta2;
         let flat_reference = self.reference.flat[k];

@@ -28,7 +28,7 @@ fn the_quick_suite_runs_every_family_for_every_controller() {
         "delay",
         "perturbation",
     ];
-    for c in ["adrc", "adrc-zoh", "lqr"] {
+    for c in ["adrc", "adrc-zoh", "lqr", "preview"] {
         let s = &scores["controllers"][c];
         let mut sum = 0.0;
         for f in families {
@@ -77,6 +77,12 @@ fn the_quick_suite_runs_every_family_for_every_controller() {
         assert_eq!(verdict(c, "viscous2", "0.024"), "false", "{c}");
         assert_eq!(verdict(c, "coulomb2", "0.076"), "false", "{c}");
     }
+    // Issue 14: the preview tracker identifies a viscous joint 2 and tracks through
+    // it; a Coulomb joint 2 still defeats it.
+    for value in ["0.012", "0.024"] {
+        assert_eq!(verdict("preview", "viscous2", value), "true", "{value}");
+    }
+    assert_eq!(verdict("preview", "coulomb2", "0.076"), "false");
     assert_eq!(verdict("adrc", "viscous1", "0.09"), "true");
     assert_eq!(verdict("adrc", "m2", "1.25"), "true");
     assert_eq!(verdict("adrc", "m2", "0.75"), "true");
