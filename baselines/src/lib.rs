@@ -6,9 +6,12 @@
 //! - `adrc`: the paper's ADRC (`adrc::Controller`), paper tuning, explicit Euler;
 //! - `adrc-zoh`: the same with the exact zero-order-hold observers;
 //! - `lqr`: flatness feed-forward + LQR with a Kalman-gain velocity estimator
-//!   ([`lqr`], whose docs give the equations and the tuning).
+//!   ([`lqr`], whose docs give the equations and the tuning);
+//! - `preview`: a probe that finds the joint-2 viscous coefficient ([`identify`]),
+//!   then the stable inversion of the nonlinear model along the schedule tracked by
+//!   a time-varying LQR ([`preview`], [`probing`]; docs/FRICTION.md).
 //!
-//! [`riccati`] is the discrete Riccati solver, written once for both LQR gains.
+//! [`riccati`] is the discrete Riccati solver, written once for every LQR gain.
 
 pub mod identify;
 pub mod lqr;

@@ -41,10 +41,14 @@
 //! δx = x − x*, x = [θ1, θ2, θ̇1, θ̇2], and Q = diag(q) + q_f c_fᵀ c_f (a weight on
 //! the flat output's deviation).
 //!
-//! **Estimator** (current-estimate Kalman form, as [`crate::lqr`]): with y_k the
-//! measured angles less the reference's, x̄_k = x̂_k + M (y_k − C x̂_k) and
-//! x̂_{k+1} = Φ_k x̄_k + Ψ_k (τ_k − τ*_k), M the steady-state gain at the first
-//! reference point. **Law:** τ_k = sat(τ*_k − K_k x̄_k).
+//! **Estimator** (current-estimate Kalman form, as [`crate::lqr`]) on [δx; d1], d1 a
+//! torque disturbance at joint 1 (a random walk, the extended state of an ESO): with
+//! y_k the measured angles less the reference's, x̄_k = x̂_k + M (y_k − C x̂_k) and
+//! x̂_{k+1} = [Φ_k δx̄_k + Ψ_k (τ_k − τ*_k + d̄1_k); d̄1_k], M the steady-state gain
+//! of the augmented pair at the first reference point. **Law:**
+//! τ_k = sat(τ*_k − K_k δx̄_k − d̄1_k). The estimate of d1 takes up what is matched
+//! (joint-1 friction, an error of β4's gravity torque); joint-2 friction is not
+//! matched, and only the inversion can take it into account.
 //!
 //! The model is the controller's (`[controller.model]`), never the plant's; the only
 //! knowledge of friction is the one it is given ([`PreviewLqr::new`]'s `friction`).

@@ -114,9 +114,9 @@ impl ProbingPreview {
         )
     }
 
-    /// Ends the probe: b̂ from the windows, the schedule's tracker for it, taking
-    /// over from `probing`.
-    fn decide(&mut self, probing: &PreviewLqr) -> Result<PreviewLqr, PreviewError> {
+    /// Ends the probe: b̂ from the windows, and the schedule's tracker for it,
+    /// which takes over from the probe's.
+    fn decide(&mut self) -> Result<(), PreviewError> {
         let b = self
             .estimator
             .estimate()
@@ -124,9 +124,12 @@ impl ProbingPreview {
             .clamp(0.0, LARGEST_ESTIMATE);
         let b = if b < NEGLIGIBLE { 0.0 } else { b };
         let mut tracker = self.tracker(b)?;
-        tracker.take_over(probing);
+        if let Phase::Probing(probing) = &self.phase {
+            tracker.take_over(probing);
+        }
         self.estimate = Some(b);
-        Ok(tracker)
+        self.phase = Phase::Tracking(Box::new(tracker));
+        Ok(())
     }
 }
 
@@ -149,9 +152,7 @@ impl ControllerLink for ProbingPreview {
         sample.flat_reference = reference;
         sample.tracking_error = sample.flat_output - reference;
         if t + 0.5 * self.sample_time >= self.probe.decision {
-            let probing = probing.clone();
-            let tracker = self.decide(&probing)?;
-            self.phase = Phase::Tracking(Box::new(tracker));
+            self.decide()?;
         }
         Ok(sample)
     }
