@@ -316,17 +316,6 @@ fn preview_run(config: &ExperimentConfig, plant_friction: Friction, told: Fricti
     })
 }
 
-fn outcome_json(o: &robustness::Outcome) -> Value {
-    json!({
-        "pass": o.pass,
-        "reason": o.reason,
-        "max_abs_ef_before_22s": o.max_ef[0],
-        "max_abs_ef_from_22s": o.max_ef[1],
-        "max_abs_ef_last_5s": o.max_ef[2],
-        "max_abs_tau1": o.max_tau,
-    })
-}
-
 /// The preview tracker on the suite's joint-2 rows (`parameter` viscous2 or
 /// coulomb2, values `grid`), told no friction and told the plant's.
 fn preview_rows(config: &ExperimentConfig, parameter: &str, grid: &[f64]) -> Vec<Value> {
@@ -354,8 +343,8 @@ fn preview_rows(config: &ExperimentConfig, parameter: &str, grid: &[f64]) -> Vec
         .map(|(v, (blind, told))| {
             json!({
                 parameter: v,
-                "told_nothing": outcome_json(blind),
-                "told_the_friction": outcome_json(told),
+                "told_nothing": robustness::outcome_json(blind),
+                "told_the_friction": robustness::outcome_json(told),
             })
         })
         .collect()

@@ -754,7 +754,9 @@ fn write_runs_csv(
     std::fs::write(path, s).with_context(|| path.display().to_string())
 }
 
-fn outcome_json(o: &Outcome) -> Value {
+/// One run's verdict and its tracking and torque figures, as scores.json gives
+/// them (`nominal`).
+pub fn outcome_json(o: &Outcome) -> Value {
     json!({
         "pass": o.pass,
         "reason": o.reason,
