@@ -46,7 +46,7 @@ use nalgebra::{DMatrix, Matrix4, RowVector4, Vector2, Vector4};
 use adrc::{Linearization, Measurement, PhysicalParams, Sample, Schedule};
 use lockstep::{ControllerLink, LinkError};
 
-use crate::riccati::{dare, lqr_gain, RiccatiError};
+use crate::riccati::{dare, kalman_gain, lqr_gain, RiccatiError};
 
 /// Weights of the LQR and of its velocity estimator.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -144,7 +144,7 @@ impl Lqr {
         let r = DMatrix::from_element(1, 1, tuning.r);
         let p = dare(&phi_d, &psi_d, &q, &r)?;
         let k_d = lqr_gain(&phi_d, &psi_d, &r, &p)?;
-        // The dual DARE: the steady-state prediction covariance of the estimator.
+        // The estimator's gain, from the dual DARE.
         let c = DMatrix::from_row_slice(2, 4, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
         let qo = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![
             0.0,
@@ -153,11 +153,7 @@ impl Lqr {
             tuning.qo_rate,
         ]));
         let ro = DMatrix::<f64>::identity(2, 2) * tuning.ro_angle;
-        let po = dare(&phi_d.transpose(), &c.transpose(), &qo, &ro)?;
-        let s = (&c * &po * c.transpose() + ro)
-            .try_inverse()
-            .ok_or(LqrError::Singular)?;
-        let m_d = &po * c.transpose() * s;
+        let m_d = kalman_gain(&phi_d, &c, &qo, &ro)?;
         Ok(Self {
             schedule,
             sample_time,

@@ -111,6 +111,22 @@ pub fn lqr_gain(
     Ok(inv * b.transpose() * p * a)
 }
 
+/// The steady-state Kalman gain M = P Cᵀ (C P Cᵀ + R)⁻¹ of the current-estimate
+/// form x̄ = x̂ + M (y − C x̂), for x⁺ = A x + w, y = C x + v with covariances Q and
+/// R; P solves the dual DARE of (Aᵀ, Cᵀ, Q, R).
+pub fn kalman_gain(
+    a: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> Result<DMatrix<f64>, RiccatiError> {
+    let p = dare(&a.transpose(), &c.transpose(), q, r)?;
+    let innovation = (c * &p * c.transpose() + r)
+        .try_inverse()
+        .ok_or(RiccatiError::Singular)?;
+    Ok(&p * c.transpose() * innovation)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
