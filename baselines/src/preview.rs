@@ -61,7 +61,7 @@ use adrc::{Measurement, PhysicalParams, Sample, Schedule};
 use lockstep::{ControllerLink, LinkError};
 use plant::{Friction, Pendubot, State};
 
-use crate::riccati::{dare, RiccatiError};
+use crate::riccati::{dare, kalman_gain, RiccatiError};
 
 /// Newton iterations of the stable inversion, at most.
 const NEWTON_ITERATIONS: usize = 60;
@@ -93,9 +93,6 @@ pub enum PreviewError {
     /// Newton's method did not converge.
     #[error("the stable inversion did not converge: largest residual {0:e} N·m after {NEWTON_ITERATIONS} iterations")]
     NoConvergence(f64),
-    /// An innovation covariance is singular.
-    #[error("the estimator's innovation covariance is singular")]
-    Singular,
 }
 
 /// The reference of the stable inversion at the sample instants t_k = k T_s,
@@ -110,6 +107,14 @@ pub struct Reference {
     pub flat: Vec<f64>,
     /// The largest residual of the passive row at convergence (N·m).
     pub residual: f64,
+}
+
+impl Reference {
+    /// The index of sample `k`: k itself, or the last point after the horizon.
+    pub fn index(&self, k: u64) -> usize {
+        let last = self.states.len() - 1;
+        usize::try_from(k).map_or(last, |k| k.min(last))
+    }
 }
 
 /// The passive row's residual and joint 1's torque at θ1 with rate `w1` and
@@ -127,10 +132,12 @@ fn rows(model: &Pendubot, c_f1: f64, f: &[f64; 5], theta1: f64, w1: f64, a1: f64
     (r, [theta1, theta2, w1, w2])
 }
 
-/// The stable inversion of `model` for `schedule` over [0, `horizon`] at
-/// `sample_time` (module docs). The schedule must be at rest at both ends.
+/// The stable inversion of the model `params` with joint friction `friction`
+/// for `schedule` over [0, `horizon`] at `sample_time` (module docs). The schedule
+/// must be at rest at both ends.
 pub fn stable_inversion(
-    model: &Pendubot,
+    params: &PhysicalParams,
+    friction: Friction,
     schedule: &Schedule,
     sample_time: f64,
     horizon: f64,
@@ -141,8 +148,11 @@ pub fn stable_inversion(
         return Err(PreviewError::Horizon { horizon, sample_time });
     }
     let n = steps.round() as usize;
-    let b = *model.betas();
-    let g = model.gravity_acceleration();
+    let model = &Pendubot::new(params, friction);
+    let b = params.betas();
+    // (6) in closed form. `adrc::Linearization` computes the same coefficient
+    // numerically; it differs in the last bits, and the reference is kept as it was
+    // first measured.
     let c_f1 = (b.b2 + b.b3) / b.b2;
     let f: Vec<[f64; 5]> = (0..=n)
         .map(|k| schedule.evaluate(k as f64 * h).derivatives)
@@ -153,6 +163,7 @@ pub fn stable_inversion(
         }
     }
     // The first guess: the linear parametrisation (12), β2 f̈ = gβ5 (θ_δ1 + θ_δ2).
+    let g = params.g;
     let mut theta1: Vec<f64> = f
         .iter()
         .map(|f| FRAC_PI_2 + (f[0] - b.b2 * f[2] / (g * b.b5)) / (c_f1 - 1.0))
@@ -169,15 +180,12 @@ pub fn stable_inversion(
     };
     for k in 0..=n {
         // The ends are at rest: their neighbours outside the horizon equal them.
-        let before = theta1[k.saturating_sub(1)];
-        let after = theta1[(k + 1).min(n)];
-        let (before, after) = if k == 0 || k == n {
-            (theta1[k], theta1[k])
+        let t = if k == 0 || k == n {
+            [theta1[k]; 3]
         } else {
-            (before, after)
+            [theta1[k - 1], theta1[k], theta1[k + 1]]
         };
-        let w1 = (after - before) / (2.0 * h);
-        let a1 = (after - 2.0 * theta1[k] + before) / (h * h);
+        let (w1, a1) = differences(t, h);
         let (r, x) = rows(model, c_f1, &f[k], theta1[k], w1, a1);
         reference.states.push(x);
         reference.torques.push(r[0]);
@@ -195,10 +203,14 @@ fn residuals(model: &Pendubot, c_f1: f64, f: &[[f64; 5]], h: f64, theta1: &[f64]
     r
 }
 
-/// The passive row at sample k from θ1 at k − 1, k, k + 1 (central differences).
+/// θ̇1 and θ̈1 at a sample from θ1 at k − 1, k, k + 1 (central differences).
+fn differences(t: [f64; 3], h: f64) -> (f64, f64) {
+    ((t[2] - t[0]) / (2.0 * h), (t[2] - 2.0 * t[1] + t[0]) / (h * h))
+}
+
+/// The passive row at sample k from θ1 at k − 1, k, k + 1.
 fn passive_residual(model: &Pendubot, c_f1: f64, f: &[f64; 5], h: f64, t: [f64; 3]) -> f64 {
-    let w1 = (t[2] - t[0]) / (2.0 * h);
-    let a1 = (t[2] - 2.0 * t[1] + t[0]) / (h * h);
+    let (w1, a1) = differences(t, h);
     rows(model, c_f1, f, t[1], w1, a1).0[1]
 }
 
@@ -346,11 +358,11 @@ impl PreviewTuning {
 /// The preview tracker (module docs give the equations).
 #[derive(Debug, Clone)]
 pub struct PreviewLqr {
-    model: Pendubot,
     c_f1: f64,
-    sample_time: f64,
     torque_limit: Option<f64>,
     reference: Reference,
+    /// Φ_k, Ψ_k: the zero-order hold of the tangent model at each reference point.
+    holds: Vec<(Matrix4<f64>, Vector4<f64>)>,
     gains: Vec<RowVector4<f64>>,
     estimator_gain: SMatrix<f64, 5, 2>,
     x_hat: SVector<f64, 5>,
@@ -373,25 +385,29 @@ impl PreviewLqr {
         tuning: &PreviewTuning,
     ) -> Result<Self, PreviewError> {
         let lin = adrc::Linearization::new(model)?;
-        let plant_model = Pendubot::new(model, friction);
-        let reference = stable_inversion(&plant_model, schedule, sample_time, horizon)?;
+        let reference = stable_inversion(model, friction, schedule, sample_time, horizon)?;
+        let tangent = Pendubot::new(model, friction);
+        let holds: Vec<_> = reference
+            .states
+            .iter()
+            .zip(&reference.torques)
+            .map(|(x, tau)| {
+                let (a, b) = tangent.jacobian(x, *tau);
+                hold(&a, &b, sample_time)
+            })
+            .collect();
         let c_f1 = lin.flat_theta1_coefficient();
         let c_f = RowVector4::new(c_f1, 1.0, 0.0, 0.0);
         let q = Matrix4::from_diagonal(&Vector4::from(tuning.q)) + c_f.transpose() * c_f * tuning.q_flat;
-        let linearised = |k: usize| {
-            let (a, b) = plant_model.jacobian(&reference.states[k], reference.torques[k]);
-            hold(&a, &b, sample_time)
-        };
-        let n = reference.states.len();
+        let n = holds.len();
         let to_d = |m: &Matrix4<f64>| DMatrix::from_fn(4, 4, |i, j| m[(i, j)]);
-        let (phi_end, psi_end) = linearised(n - 1);
+        let (phi_end, psi_end) = &holds[n - 1];
         let r = DMatrix::from_element(1, 1, tuning.r);
         let psi_end_d = DMatrix::from_fn(4, 1, |i, _| psi_end[i]);
-        let p_end = dare(&to_d(&phi_end), &psi_end_d, &to_d(&q), &r)?;
+        let p_end = dare(&to_d(phi_end), &psi_end_d, &to_d(&q), &r)?;
         let mut p = Matrix4::from_fn(|i, j| p_end[(i, j)]);
         let mut gains = vec![RowVector4::zeros(); n];
-        for k in (0..n).rev() {
-            let (phi, psi) = linearised(k);
+        for (k, (phi, psi)) in holds.iter().enumerate().rev() {
             let s = tuning.r + (psi.transpose() * p * psi)[0];
             let gain = psi.transpose() * p * phi / s;
             p = q + phi.transpose() * p * (phi - psi * gain);
@@ -400,7 +416,7 @@ impl PreviewLqr {
         }
         // The estimator: steady-state Kalman gain at the first reference point, on
         // [δx; d1] with d1 a torque at joint 1 (a random walk).
-        let (phi0, psi0) = linearised(0);
+        let (phi0, psi0) = &holds[0];
         let phi_a = DMatrix::from_fn(5, 5, |i, j| match (i < 4, j < 4) {
             (true, true) => phi0[(i, j)],
             (true, false) => psi0[i],
@@ -416,18 +432,13 @@ impl PreviewLqr {
             tuning.qo_torque,
         ]));
         let ro = DMatrix::<f64>::identity(2, 2) * tuning.ro_angle;
-        let po = dare(&phi_a.transpose(), &c.transpose(), &qo, &ro)?;
-        let s = (&c * &po * c.transpose() + ro)
-            .try_inverse()
-            .ok_or(PreviewError::Singular)?;
-        let m = &po * c.transpose() * s;
+        let m = kalman_gain(&phi_a, &c, &qo, &ro)?;
         let first = reference.states[0];
         Ok(Self {
-            model: plant_model,
             c_f1,
-            sample_time,
             torque_limit,
             reference,
+            holds,
             gains,
             estimator_gain: SMatrix::<f64, 5, 2>::from_fn(|i, j| m[(i, j)]),
             x_hat: SVector::<f64, 5>::zeros(),
@@ -455,10 +466,8 @@ impl PreviewLqr {
     /// prediction of the state and of the joint-1 torque disturbance, now as a
     /// deviation from this tracker's reference.
     pub fn take_over(&mut self, other: &PreviewLqr) {
-        let last = |r: &Reference| r.states.len() - 1;
-        let at = |r: &Reference| usize::try_from(other.sample).map_or(last(r), |k| k.min(last(r)));
-        let theirs = other.reference.states[at(&other.reference)];
-        let ours = self.reference.states[at(&self.reference)];
+        let theirs = other.reference.states[other.reference.index(other.sample)];
+        let ours = self.reference.states[self.reference.index(other.sample)];
         let mut x_hat = other.x_hat;
         for i in 0..4 {
             x_hat[i] += theirs[i] - ours[i];
@@ -473,8 +482,7 @@ impl PreviewLqr {
         if !(m.theta1.is_finite() && m.theta2.is_finite()) {
             return Err(format!("preview: measurement not finite ({}, {})", m.theta1, m.theta2).into());
         }
-        let last = self.reference.states.len() - 1;
-        let k = usize::try_from(self.sample).map_or(last, |k| k.min(last));
+        let k = self.reference.index(self.sample);
         let x_ref = self.reference.states[k];
         let tau_ref = self.reference.torques[k];
         let c = Matrix2x4::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0);
@@ -491,8 +499,7 @@ impl PreviewLqr {
         if !tau1.is_finite() {
             return Err("preview: the torque is not finite".into());
         }
-        let (a, b) = self.model.jacobian(&x_ref, tau_ref);
-        let (phi, psi) = hold(&a, &b, self.sample_time);
+        let (phi, psi) = &self.holds[k];
         let next = phi * dx + psi * (tau1 - tau_ref + d1);
         self.state_estimate = std::array::from_fn(|i| x_ref[i] + dx[i]);
         self.x_hat = SVector::<f64, 5>::new(next[0], next[1], next[2], next[3], d1);
@@ -539,7 +546,7 @@ mod tests {
     fn the_inversion_holds_the_flat_output_and_the_passive_row() {
         let (params, schedule) = paper();
         let model = Pendubot::new(&params, Friction::default());
-        let r = stable_inversion(&model, &schedule, 1e-3, 25.0).unwrap();
+        let r = stable_inversion(&params, Friction::default(), &schedule, 1e-3, 25.0).unwrap();
         assert_eq!(r.states.len(), 25_001);
         assert!(r.residual < NEWTON_TOLERANCE);
         let c_f1 = adrc::Linearization::new(&params)
@@ -579,18 +586,12 @@ mod tests {
     #[test]
     fn viscous_friction_changes_the_reference() {
         let (params, schedule) = paper();
-        let none = stable_inversion(
-            &Pendubot::new(&params, Friction::default()),
-            &schedule,
-            1e-3,
-            25.0,
-        )
-        .unwrap();
+        let none = stable_inversion(&params, Friction::default(), &schedule, 1e-3, 25.0).unwrap();
         let friction = Friction {
             viscous: [0.0, 0.024],
             ..Friction::default()
         };
-        let damped = stable_inversion(&Pendubot::new(&params, friction), &schedule, 1e-3, 25.0).unwrap();
+        let damped = stable_inversion(&params, friction, &schedule, 1e-3, 25.0).unwrap();
         assert!(damped.residual < NEWTON_TOLERANCE);
         let apart = none
             .states
@@ -605,13 +606,13 @@ mod tests {
     #[test]
     fn the_horizon_must_end_at_rest() {
         let (params, schedule) = paper();
-        let model = Pendubot::new(&params, Friction::default());
+        let none = Friction::default();
         assert_eq!(
-            stable_inversion(&model, &schedule, 1e-3, 4.5).unwrap_err(),
+            stable_inversion(&params, none, &schedule, 1e-3, 4.5).unwrap_err(),
             PreviewError::NotAtRest(4.5)
         );
         assert!(matches!(
-            stable_inversion(&model, &schedule, 1e-3, f64::NAN),
+            stable_inversion(&params, none, &schedule, 1e-3, f64::NAN),
             Err(PreviewError::Horizon { .. })
         ));
     }

@@ -142,8 +142,8 @@ impl ControllerLink for ProbingPreview {
         // The probe's reference rates, not estimated ones: they enter only terms
         // that are small near upright, and a rate estimate's noise would bias the
         // squares of the rates there.
-        let states = &probing.reference().states;
-        let x = states[usize::try_from(k).map_or(states.len() - 1, |k| k.min(states.len() - 1))];
+        let probe = probing.reference();
+        let x = probe.states[probe.index(k)];
         let mut sample = probing.exchange(k, t, measurement)?;
         self.estimator
             .update(t, measurement.theta1, measurement.theta2, [x[2], x[3]]);

@@ -87,11 +87,6 @@ impl Pendubot {
         &self.friction
     }
 
-    /// Gravity g of the model (m/s²).
-    pub fn gravity_acceleration(&self) -> f64 {
-        self.g
-    }
-
     /// M(q) of (1).
     #[inline]
     pub fn mass_matrix(&self, theta2: f64) -> Matrix2<f64> {
