@@ -367,7 +367,6 @@ pub struct PreviewLqr {
     estimator_gain: SMatrix<f64, 5, 2>,
     x_hat: SVector<f64, 5>,
     sample: u64,
-    state_estimate: State,
 }
 
 impl PreviewLqr {
@@ -433,7 +432,6 @@ impl PreviewLqr {
         ]));
         let ro = DMatrix::<f64>::identity(2, 2) * tuning.ro_angle;
         let m = kalman_gain(&phi_a, &c, &qo, &ro)?;
-        let first = reference.states[0];
         Ok(Self {
             c_f1,
             torque_limit,
@@ -443,23 +441,12 @@ impl PreviewLqr {
             estimator_gain: SMatrix::<f64, 5, 2>::from_fn(|i, j| m[(i, j)]),
             x_hat: SVector::<f64, 5>::zeros(),
             sample: 0,
-            state_estimate: first,
         })
     }
 
     /// The reference the tracker follows.
     pub fn reference(&self) -> &Reference {
         &self.reference
-    }
-
-    /// Index of the next sample.
-    pub fn sample_index(&self) -> u64 {
-        self.sample
-    }
-
-    /// The estimate x̄ = x* + δx̄ of the state at the last sample.
-    pub fn state_estimate(&self) -> State {
-        self.state_estimate
     }
 
     /// Takes over from `other` at its next sample: the same sample index, and its
@@ -474,7 +461,6 @@ impl PreviewLqr {
         }
         self.x_hat = x_hat;
         self.sample = other.sample;
-        self.state_estimate = other.state_estimate;
     }
 
     /// One sample: τ_k from the measured angles, then the estimator advanced.
@@ -501,7 +487,6 @@ impl PreviewLqr {
         }
         let (phi, psi) = &self.holds[k];
         let next = phi * dx + psi * (tau1 - tau_ref + d1);
-        self.state_estimate = std::array::from_fn(|i| x_ref[i] + dx[i]);
         self.x_hat = SVector::<f64, 5>::new(next[0], next[1], next[2], next[3], d1);
         self.sample += 1;
         let flat_output = self.c_f1 * (m.theta1 - FRAC_PI_2) + m.theta2;
