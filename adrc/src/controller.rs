@@ -13,6 +13,7 @@ use crate::interface::{MAX_ABS_ANGLE, OUTPUTS};
 use crate::linearization::Linearization;
 use crate::observer::{Eso, EsoTuning, Luenberger, LuenbergerTuning, MAX_ESO_ORDER};
 use crate::params::PhysicalParams;
+use crate::preview::{Estimate, PreviewError, PreviewState, ProbingPreview};
 use crate::stability::{euler_transition, spectral_radius};
 use crate::trajectory::{ReferencePoint, Schedule};
 use crate::{ConfigError, ControllerError, StepError};
@@ -39,6 +40,20 @@ pub enum Discretisation {
     ZeroOrderHold,
 }
 
+/// Which controller the configuration builds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Variant {
+    /// The paper's cascade-ESO ADRC (the default), unchanged.
+    #[default]
+    Paper,
+    /// Not the paper's: the stable inversion of the nonlinear model along the
+    /// schedule, tracked by a time-varying LQR with an ESO-like estimator, after a
+    /// probe that finds the joint-2 viscous friction ([`crate::preview`];
+    /// docs/FRICTION.md). Positions only, the same sample time and torque limit.
+    Preview,
+}
+
 /// Everything the controller is built from, except the reference schedule.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -58,6 +73,8 @@ pub struct ControllerConfig {
     pub torque_limit: Option<f64>,
     /// Discretisation of the observers.
     pub discretisation: Discretisation,
+    /// Which controller: the paper's (the default) or the preview variant.
+    pub variant: Variant,
 }
 
 impl Default for ControllerConfig {
@@ -70,6 +87,7 @@ impl Default for ControllerConfig {
             control: ControlTuning::default(),
             torque_limit: None,
             discretisation: Discretisation::ForwardEuler,
+            variant: Variant::Paper,
         }
     }
 }
@@ -85,6 +103,9 @@ pub struct ControllerState {
     pub luenberger: [f64; 2],
     /// ESO state [ê_f2, ê_f3, ẑ_1, …, ẑ_m, 0, …].
     pub eso: [f64; MAX_ESO_ORDER],
+    /// The preview variant's estimate, probe integrals and b̂
+    /// ([`PreviewState::INITIAL`] for the paper's controller).
+    pub preview: PreviewState,
 }
 
 impl ControllerState {
@@ -94,6 +115,7 @@ impl ControllerState {
         sample: 0,
         luenberger: [0.0; 2],
         eso: [0.0; MAX_ESO_ORDER],
+        preview: PreviewState::INITIAL,
     };
 }
 
@@ -107,6 +129,9 @@ pub struct PendingSample {
     e_f2: f64,
     /// The sample index k it was computed at.
     index: u64,
+    /// The preview variant: its corrected estimate x̄_k and the measured angles.
+    corrected: Estimate,
+    measurement: Measurement,
 }
 
 /// The flatness-based cascade-ESO ADRC of the paper.
@@ -124,6 +149,8 @@ pub struct Controller {
     flat_ddot: f64,
     /// The discretised observers (Luenberger, ESO) for [`Discretisation::ZeroOrderHold`].
     zoh: Option<Box<(ZohStep, ZohStep)>>,
+    /// The preview variant's trackers, for [`Variant::Preview`].
+    preview: Option<Box<ProbingPreview>>,
     state: ControllerState,
 }
 
@@ -201,8 +228,16 @@ impl Controller {
                 .into());
             }
         }
+        let preview = match config.variant {
+            Variant::Paper => None,
+            Variant::Preview => Some(Box::new(
+                ProbingPreview::new(&config.model, schedule.clone(), ts, config.torque_limit)
+                    .map_err(|e| preview_error(e, &schedule))?,
+            )),
+        };
         Ok(Self {
             zoh,
+            preview,
             flat_theta1: linearization.flat_theta1_coefficient(),
             flat_ddot: linearization.flat_ddot_coefficient(),
             config: config.clone(),
@@ -253,14 +288,26 @@ impl Controller {
     /// Replaces the dynamic state (e.g. one taken earlier with [`Self::state`]).
     /// Fails, changing nothing, if a value is not finite or the ESO entries beyond
     /// its order are not zero (a state of a differently configured controller).
+    /// For the preview variant the state's b̂ must be the probe's, and past the
+    /// takeover its tracker is built here if it is not (once per b̂).
     pub fn set_state(&mut self, state: ControllerState) -> Result<(), StepError> {
         let finite = state.luenberger.iter().chain(&state.eso).all(|v| v.is_finite());
         let tail_clear = state.eso[self.eso.order()..].iter().all(|v| *v == 0.0);
         if !(finite && tail_clear) {
             return Err(StepError::InvalidState);
         }
+        match self.preview.as_mut() {
+            Some(preview) => preview.accept(state.sample, &state.preview)?,
+            None if state.preview != PreviewState::INITIAL => return Err(StepError::InvalidState),
+            None => {}
+        }
         self.state = state;
         Ok(())
+    }
+
+    /// The preview variant's machinery, for [`Variant::Preview`].
+    pub fn preview(&self) -> Option<&ProbingPreview> {
+        self.preview.as_deref()
     }
 
     /// Back to sample 0 with the observers at rest.
@@ -295,8 +342,7 @@ impl Controller {
     /// τ_k and the signals of this sample from the current estimates, without
     /// advancing anything (the FMU's output before fmi2DoStep).
     pub fn evaluate(&self, m: Measurement) -> Result<Sample, StepError> {
-        let r = self.scheduled_reference();
-        self.evaluate_with_reference(m, r.value(), r.second_derivative())
+        Ok(self.prepare(m)?.sample)
     }
 
     /// As [`Self::evaluate`], with f*(t_k) and f̈*(t_k) given by the caller.
@@ -306,14 +352,14 @@ impl Controller {
         f_ref: f64,
         f_ref_ddot: f64,
     ) -> Result<Sample, StepError> {
-        Ok(self.compute(m, f_ref, f_ref_ddot)?.0)
+        Ok(self.prepare_with_reference(m, f_ref, f_ref_ddot)?.sample)
     }
 
     /// One sample with the scheduled reference: τ_k from the current estimates,
     /// then both observers advanced with τ_k. On error nothing changes.
     pub fn step(&mut self, m: Measurement) -> Result<Sample, StepError> {
-        let r = self.scheduled_reference();
-        self.step_with_reference(m, r.value(), r.second_derivative())
+        let pending = self.prepare(m)?;
+        self.commit(&pending)
     }
 
     /// As [`Self::step`], with f*(t_k) and f̈*(t_k) given by the caller (an external
@@ -334,8 +380,29 @@ impl Controller {
     /// to advance (the FMU's fmi2GetReal, then fmi2DoStep) computes it once.
     #[inline]
     pub fn prepare(&self, m: Measurement) -> Result<PendingSample, StepError> {
+        if let Some(preview) = &self.preview {
+            return self.prepare_preview(preview, m);
+        }
         let r = self.scheduled_reference();
         self.prepare_with_reference(m, r.value(), r.second_derivative())
+    }
+
+    /// [`Self::prepare`] for the preview variant: the same checks of the inputs
+    /// and the outputs as the paper's controller.
+    fn prepare_preview(&self, preview: &ProbingPreview, m: Measurement) -> Result<PendingSample, StepError> {
+        let plausible = m.theta1.abs() <= MAX_ABS_ANGLE && m.theta2.abs() <= MAX_ABS_ANGLE;
+        if !plausible {
+            return Err(input_error(m, 0.0, 0.0));
+        }
+        let (sample, corrected) = preview.prepare(self.state.sample, &self.state.preview, m)?;
+        check_outputs(&sample)?;
+        Ok(PendingSample {
+            sample,
+            e_f2: 0.0,
+            index: self.state.sample,
+            corrected,
+            measurement: m,
+        })
     }
 
     /// As [`Self::prepare`], with f*(t_k) and f̈*(t_k) given by the caller.
@@ -346,11 +413,16 @@ impl Controller {
         f_ref: f64,
         f_ref_ddot: f64,
     ) -> Result<PendingSample, StepError> {
+        if self.preview.is_some() {
+            return Err(StepError::ExternalReference);
+        }
         let (sample, e_f2) = self.compute(m, f_ref, f_ref_ddot)?;
         Ok(PendingSample {
             sample,
             e_f2,
             index: self.state.sample,
+            corrected: [0.0; 5],
+            measurement: m,
         })
     }
 
@@ -389,6 +461,19 @@ impl Controller {
                 prepared: pending.index,
                 current: self.state.sample,
             });
+        }
+        if let Some(preview) = self.preview.as_mut() {
+            let mut state = self.state.preview;
+            preview.commit(
+                self.state.sample,
+                &mut state,
+                &pending.corrected,
+                pending.measurement,
+                tau1,
+            )?;
+            self.state.preview = state;
+            self.state.sample += 1;
+            return Ok(pending.sample);
         }
         let PendingSample { sample, e_f2, .. } = *pending;
         let h = self.config.sample_time;
@@ -451,20 +536,44 @@ impl Controller {
             tracking_error: e_f0,
             disturbance_estimate: z1_hat,
         };
-        // No non-finite number leaves as a valid output.
-        let signals = sample.to_array();
-        if !all_finite(&signals) {
-            let name = OUTPUTS
-                .iter()
-                .zip(signals)
-                .find_map(|(signal, v)| (!v.is_finite()).then_some(signal.name))
-                .expect("a signal is not finite");
-            return Err(StepError::NonFiniteOutput { name });
-        }
+        check_outputs(&sample)?;
         if !e_f2.is_finite() {
             return Err(StepError::NonFiniteState);
         }
         Ok((sample, e_f2))
+    }
+}
+
+/// No non-finite number leaves as a valid output.
+fn check_outputs(sample: &Sample) -> Result<(), StepError> {
+    let signals = sample.to_array();
+    if !all_finite(&signals) {
+        let name = OUTPUTS
+            .iter()
+            .zip(signals)
+            .find_map(|(signal, v)| (!v.is_finite()).then_some(signal.name))
+            .expect("a signal is not finite");
+        return Err(StepError::NonFiniteOutput { name });
+    }
+    Ok(())
+}
+
+/// Why the preview variant cannot be built for this configuration, as the key of
+/// what to change.
+fn preview_error(e: PreviewError, schedule: &Schedule) -> ConfigError {
+    match e {
+        PreviewError::NotAtRest(t) => ConfigError::new(
+            "trajectory.segments[0].start",
+            &format!(
+                "the preview variant probes the first rest: the first move must start at {t} s or later"
+            ),
+            schedule.segments.first().map_or(f64::NAN, |s| s.start),
+        ),
+        other => ConfigError::new(
+            "controller.variant",
+            &format!("preview: {other}"),
+            crate::interface::variant_index(Variant::Preview) as f64,
+        ),
     }
 }
 

@@ -18,7 +18,7 @@
 //! Nothing here knows of FMI or of a transport: a variable name is a name, and
 //! the FMU crates turn these rows into model variables and value references.
 
-use crate::controller::{ControllerConfig, Discretisation};
+use crate::controller::{ControllerConfig, Discretisation, Variant};
 use crate::trajectory::{Schedule, Segment};
 use crate::ConfigError;
 
@@ -478,6 +478,24 @@ pub const DISCRETISATIONS: [(Discretisation, &str); 2] = [
     ),
 ];
 
+/// The values of the Integer parameter `variant`, by index, with their meaning.
+pub const VARIANTS: [(Variant, &str); 2] = [
+    (
+        Variant::Paper,
+        "paper, the paper's cascade-ESO ADRC (the default)",
+    ),
+    (
+        Variant::Preview,
+        "preview, the stable inversion of the model along the schedule tracked by a TV-LQR, \
+         after a probe that finds joint-2 viscous friction (docs/FRICTION.md; not the paper's)",
+    ),
+];
+
+/// The index of `v` in [`VARIANTS`].
+pub fn variant_index(v: Variant) -> i32 {
+    VARIANTS.iter().position(|(x, _)| *x == v).map_or(0, |i| i as i32)
+}
+
 /// The index of `d` in [`DISCRETISATIONS`].
 pub fn discretisation_index(d: Discretisation) -> i32 {
     DISCRETISATIONS
@@ -724,7 +742,7 @@ const TUNING: [Parameter<Setup>; 10] = [
 const SEGMENTS: [Parameter<Setup>; 3 * MAX_SEGMENTS] =
     segment_rows!(0 => 1, 1 => 2, 2 => 3, 3 => 4, 4 => 5, 5 => 6, 6 => 7, 7 => 8);
 
-const COUNTS: [Parameter<Setup>; 3] = [
+const COUNTS: [Parameter<Setup>; 4] = [
     Parameter {
         key: "controller.eso.extended_states",
         aliases: &["controller.eso.order"],
@@ -800,6 +818,30 @@ const COUNTS: [Parameter<Setup>; 3] = [
                 .ok_or_else(|| {
                     ConfigError::new("controller.discretisation", "must be between 0 and 1", d as f64)
                 })?;
+            Ok(())
+        },
+    },
+    Parameter {
+        key: "controller.variant",
+        aliases: &[],
+        name: "variant",
+        kind: Kind::Integer,
+        unit: None,
+        range: Range::Integers {
+            min: 0,
+            max: VARIANTS.len() as i32 - 1,
+        },
+        description: "Controller variant: 0 = paper, the paper's cascade-ESO ADRC (the default); \
+                      1 = preview, the stable inversion of the model along the schedule tracked by a TV-LQR, \
+                      after a probe that finds joint-2 viscous friction (docs/FRICTION.md; not the paper's)",
+        get: |s| Value::Integer(variant_index(s.config.variant)),
+        set: |s, v| {
+            let i = integer(v);
+            s.config.variant = usize::try_from(i)
+                .ok()
+                .and_then(|i| VARIANTS.get(i))
+                .map(|(v, _)| *v)
+                .ok_or_else(|| ConfigError::new("controller.variant", "must be between 0 and 1", i as f64))?;
             Ok(())
         },
     },

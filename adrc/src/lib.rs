@@ -3,7 +3,9 @@
 //! The flatness-based, cascade Extended State Observer ADRC for the Pendubot of
 //! Ramírez-Neria et al., "Active Disturbance Rejection Control for Reference
 //! Trajectory Tracking Tasks in the Pendubot System", IEEE Access 2021, read with
-//! the project's ERRATA.md. Pure computation: no I/O, no allocation per sample.
+//! the project's ERRATA.md. Pure computation: no I/O, no allocation per sample (the
+//! preview variant allocates only while it builds its tracker, in a few of the
+//! samples between its probe's decision and the takeover, [`preview::probing`]).
 //!
 //! - [`params`]: physical parameters and β1..β5 (Section II-A);
 //! - [`linearization`]: A, b, C_K, c_f and Γ of (4)–(20), computed numerically;
@@ -15,7 +17,10 @@
 //! - [`interface`]: the controller's parameters and signals, declared once;
 //! - [`discrete`]: the exact zero-order-hold discretisation offered as an option;
 //! - [`stability`]: the spectral radius of a discretised observer, bounded in work;
-//! - [`linear`]: the controller as a linear system, to close around a linear plant model.
+//! - [`linear`]: the controller as a linear system, to close around a linear plant model;
+//! - [`model`]: the nonlinear model (1), with joint friction (the plant integrates it);
+//! - [`preview`]: the preview variant, for friction on the passive joint;
+//! - [`riccati`]: the discrete Riccati equation, for the preview variant's gains.
 //!
 //! ```
 //! use adrc::{Controller, ControllerConfig, Measurement, Schedule};
@@ -36,15 +41,18 @@ pub mod finite;
 pub mod interface;
 pub mod linear;
 pub mod linearization;
+pub mod model;
 pub mod observer;
 pub mod params;
+pub mod preview;
+pub mod riccati;
 pub mod stability;
 pub mod trajectory;
 
 pub use control::{ControlGains, ControlTuning};
 pub use controller::{
     sample_instant, Controller, ControllerConfig, ControllerState, Discretisation, Measurement,
-    PendingSample, Sample,
+    PendingSample, Sample, Variant,
 };
 pub use cra::CraPolynomial;
 pub use linear::LinearRealisation;
@@ -184,6 +192,10 @@ pub enum StepError {
         current: u64,
     },
     /// A state handed to `set_state` is not one this controller can take.
-    #[error("the controller state is not finite or does not fit this controller's ESO order")]
+    #[error("the controller state is not finite or does not fit this controller's ESO order or variant")]
     InvalidState,
+    /// The preview variant was given an external reference: it follows the
+    /// schedule it was built for, whose future it has inverted.
+    #[error("the preview variant follows its own schedule: an external reference is not supported")]
+    ExternalReference,
 }

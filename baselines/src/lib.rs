@@ -7,24 +7,19 @@
 //! - `adrc-zoh`: the same with the exact zero-order-hold observers;
 //! - `lqr`: flatness feed-forward + LQR with a Kalman-gain velocity estimator
 //!   ([`lqr`], whose docs give the equations and the tuning);
-//! - `preview`: a probe that finds the joint-2 viscous coefficient ([`identify`]),
-//!   then the stable inversion of the nonlinear model along the schedule tracked by
-//!   a time-varying LQR ([`preview`], [`probing`]; docs/FRICTION.md).
+//! - `preview`: the controller's preview variant (`[controller] variant =
+//!   "preview"`, [`adrc::preview`]): a probe that finds the joint-2 viscous
+//!   coefficient, then the stable inversion of the nonlinear model along the
+//!   schedule tracked by a time-varying LQR (docs/FRICTION.md).
 //!
-//! [`riccati`] is the discrete Riccati solver, written once for every LQR gain.
+//! [`adrc::riccati`] is the discrete Riccati solver, written once for every LQR gain.
 
-pub mod identify;
 pub mod lqr;
-pub mod preview;
-pub mod probing;
-pub mod riccati;
 
-use adrc::Discretisation;
+use adrc::{Discretisation, Variant};
 use lockstep::{ControllerLink, ExperimentConfig, InProcess};
 
 pub use lqr::{Lqr, LqrError, LqrTuning};
-pub use preview::{PreviewError, PreviewLqr, PreviewTuning};
-pub use probing::ProbingPreview;
 
 /// Why a controller of the suite cannot be made.
 #[derive(Debug, thiserror::Error)]
@@ -38,9 +33,6 @@ pub enum BaselineError {
     /// The LQR cannot be built.
     #[error(transparent)]
     Lqr(#[from] LqrError),
-    /// The preview tracker cannot be built.
-    #[error(transparent)]
-    Preview(#[from] PreviewError),
 }
 
 /// The controllers of the suite, by name.
@@ -51,25 +43,29 @@ pub fn is_controller(name: &str) -> bool {
     CONTROLLERS.contains(&name)
 }
 
-/// Sets what `name` needs in `config`: the ADRC's discretisation (`adrc`:
-/// forward Euler, `adrc-zoh`: zero-order hold); nothing for `lqr`, which reads
+/// Sets what `name` needs in `config`: the controller's variant and
+/// discretisation (`adrc`: the paper's, forward Euler; `adrc-zoh`: the paper's,
+/// zero-order hold; `preview`: the preview variant); nothing for `lqr`, which reads
 /// the model, sample time, torque limit and schedule from `config` as the ADRC
 /// does.
 pub fn configure(name: &str, config: &mut ExperimentConfig) -> Result<(), BaselineError> {
+    let c = &mut config.controller;
     match name {
-        "adrc" => config.controller.discretisation = Discretisation::ForwardEuler,
-        "adrc-zoh" => config.controller.discretisation = Discretisation::ZeroOrderHold,
-        "lqr" | "preview" => {}
+        "adrc" => (c.variant, c.discretisation) = (Variant::Paper, Discretisation::ForwardEuler),
+        "adrc-zoh" => (c.variant, c.discretisation) = (Variant::Paper, Discretisation::ZeroOrderHold),
+        "preview" => c.variant = Variant::Preview,
+        "lqr" => {}
         other => return Err(BaselineError::Unknown(other.to_owned())),
     }
     Ok(())
 }
 
-/// The controller `name` for `config`, in this process, behind the seam. `adrc`
-/// and `adrc-zoh` are the ADRC of `config.controller` (as [`configure`] left it).
+/// The controller `name` for `config`, in this process, behind the seam. `adrc`,
+/// `adrc-zoh` and `preview` are the controller of `config.controller` (as
+/// [`configure`] left it).
 pub fn link(name: &str, config: &ExperimentConfig) -> Result<Box<dyn ControllerLink + Send>, BaselineError> {
     match name {
-        "adrc" | "adrc-zoh" => Ok(Box::new(InProcess(config.controller()?))),
+        "adrc" | "adrc-zoh" | "preview" => Ok(Box::new(InProcess(config.controller()?))),
         "lqr" => {
             let c = &config.controller;
             let lqr = Lqr::new(
@@ -80,17 +76,6 @@ pub fn link(name: &str, config: &ExperimentConfig) -> Result<Box<dyn ControllerL
                 &LqrTuning::default(),
             )?;
             Ok(Box::new(lqr))
-        }
-        "preview" => {
-            let c = &config.controller;
-            let preview = ProbingPreview::new(
-                &c.model,
-                config.schedule(),
-                c.sample_time,
-                config.experiment.duration,
-                c.torque_limit,
-            )?;
-            Ok(Box::new(preview))
         }
         other => Err(BaselineError::Unknown(other.to_owned())),
     }

@@ -16,7 +16,7 @@
 //! x_{k+1} = Φ x_k + Ψ τ_k, Φ = e^{A T_s}, Ψ = ∫₀^{T_s} e^{As} ds b.
 //!
 //! - Feedback: τ_k = sat(τ*_k − K (x̄_k − x*_k)), K the discrete LQR gain of (Φ, Ψ)
-//!   for Σ x_kᵀ Q x_k + R τ_k² ([`crate::riccati`]); sat is the controller's own
+//!   for Σ x_kᵀ Q x_k + R τ_k² ([`adrc::riccati`]); sat is the controller's own
 //!   limit, ±5.5 N·m in the suite.
 //! - Velocity estimator (current-estimate Kalman form): with y_k = [θ_δ1, θ_δ2]ᵀ the
 //!   measured angles, C = (rows (1, 0, 0, 0) and (0, 0, 1, 0)),
@@ -46,7 +46,7 @@ use nalgebra::{DMatrix, Matrix4, RowVector4, Vector2, Vector4};
 use adrc::{Linearization, Measurement, PhysicalParams, Sample, Schedule};
 use lockstep::{ControllerLink, LinkError};
 
-use crate::riccati::{dare, kalman_gain, lqr_gain, RiccatiError};
+use adrc::riccati::{dare, kalman_gain, lqr_gain, RiccatiError};
 
 /// Weights of the LQR and of its velocity estimator.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -18,7 +18,7 @@ use plant::{Friction, Pendubot};
 use plotters::prelude::*;
 use serde_json::{json, Value};
 
-use baselines::{PreviewLqr, PreviewTuning};
+use adrc::preview::{PreviewLqr, PreviewTuning, Tracking};
 use lockstep::ExperimentConfig;
 use rayon::prelude::*;
 
@@ -294,7 +294,7 @@ fn suite_grid(parameter: &str) -> Vec<f64> {
     robustness::linspace(lo, hi, n)
 }
 
-/// The preview tracker (`baselines::preview`) on one joint-2 friction of the
+/// The preview tracker (`adrc::preview::tracker`) on one joint-2 friction of the
 /// plant, told `told` (the suite's configuration otherwise), judged by the suite's
 /// rules.
 fn preview_run(config: &ExperimentConfig, plant_friction: Friction, told: Friction) -> robustness::Outcome {
@@ -311,7 +311,7 @@ fn preview_run(config: &ExperimentConfig, plant_friction: Friction, told: Fricti
             cc.torque_limit,
             &PreviewTuning::default(),
         )
-        .map(|p| Box::new(p) as Box<dyn lockstep::ControllerLink + Send>)
+        .map(|p| Box::new(Tracking::new(p)) as Box<dyn lockstep::ControllerLink + Send>)
         .map_err(|e| e.to_string())
     })
 }

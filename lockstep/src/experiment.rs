@@ -183,6 +183,21 @@ impl ControllerLink for InProcess {
     }
 }
 
+/// One preview tracker on its own, told the friction it tracks with
+/// (`adrc::preview::Tracking`; `pendubot friction-analysis` runs it).
+impl ControllerLink for adrc::preview::Tracking {
+    fn exchange(&mut self, k: u64, _t: f64, measurement: Measurement) -> Result<Sample, LinkError> {
+        if k != self.sample {
+            return Err(format!(
+                "sample {k} out of sequence: the preview tracker is at {}",
+                self.sample
+            )
+            .into());
+        }
+        Ok(self.step(measurement)?)
+    }
+}
+
 /// Why a run stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {

@@ -611,7 +611,9 @@ pub fn step_error_status(e: &StepError) -> Status {
         | StepError::NonFiniteOutput { .. }
         | StepError::NonFiniteState
         | StepError::StaleSample { .. }
-        | StepError::InvalidState => Status::ControllerFault,
+        | StepError::InvalidState
+        // The service steps on the schedule only: never given an external reference.
+        | StepError::ExternalReference => Status::ControllerFault,
     }
 }
 

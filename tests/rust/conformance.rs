@@ -1,5 +1,6 @@
 //! One conformance test: the paper's experiment (50 s, the two pushes on link 2)
-//! through every face of the controller gives the in-process trace to the bit:
+//! through every face of the controller gives the in-process trace to the bit,
+//! for each variant of the controller (the paper's, and `preview`):
 //!
 //! - in process ([`lockstep::InProcess`]);
 //! - the controller FMU through its C ABI ([`fmu_import::ControllerFmu`]);
@@ -14,7 +15,7 @@
 use std::time::Duration;
 
 use adrc::interface::{MEASUREMENTS, OUTPUTS, OUTPUT_COUNT};
-use adrc::{sample_instant, Measurement, Sample};
+use adrc::{sample_instant, Measurement, Sample, Variant};
 use fmu_import::{ControllerFmu, Fmu, Instance};
 use lockstep::{run, ExperimentConfig, InProcess, Trace, TraceRow, TRACE_COLUMNS};
 use plant::disturbance;
@@ -25,9 +26,14 @@ use service::link::{Pacing, ServiceLink};
 use service::zenoh_config::ZenohOptions;
 use service::zenoh_server::ZenohServer;
 
-/// The reference: the in-process run of the paper's experiment.
-fn reference() -> (ExperimentConfig, Trace) {
-    let config = ExperimentConfig::default();
+/// Every variant of the controller, each checked on every face.
+const VARIANTS: [Variant; 2] = [Variant::Paper, Variant::Preview];
+
+/// The reference: the in-process run of the paper's experiment with the
+/// controller's `variant`.
+fn reference(variant: Variant) -> (ExperimentConfig, Trace) {
+    let mut config = ExperimentConfig::default();
+    config.controller.variant = variant;
     let controller = config.controller().unwrap();
     let trace = run(&config, &mut InProcess(controller)).unwrap().trace;
     assert_eq!(trace.rows.len(), 50_000);
@@ -66,23 +72,37 @@ fn unpacked(md: &modeldesc::ModelDescription) -> (tempfile::TempDir, std::sync::
 
 #[test]
 fn in_process_is_the_documented_loop() {
-    let (config, want) = reference();
-    let by_hand = integration_tests::lockstep_by_hand(&config);
-    assert_same_trace("the loop of the public APIs", &want, &Trace { rows: by_hand });
+    for variant in VARIANTS {
+        let (config, want) = reference(variant);
+        let by_hand = integration_tests::lockstep_by_hand(&config);
+        assert_same_trace(
+            &format!("the loop of the public APIs ({variant:?})"),
+            &want,
+            &Trace { rows: by_hand },
+        );
+    }
 }
 
 #[test]
 fn the_controller_fmu() {
-    let (config, want) = reference();
     let (_dir, fmu) = unpacked(&fmu_models::controller::description());
-    let parameters = fmu_models::controller::parameters(&config.controller, &config.schedule()).unwrap();
-    let mut link = ControllerFmu::new(&fmu, &parameters, config.controller.sample_time).unwrap();
-    let got = run(&config, &mut link).unwrap().trace;
-    assert_same_trace("the controller FMU", &want, &got);
+    for variant in VARIANTS {
+        let (config, want) = reference(variant);
+        let parameters = fmu_models::controller::parameters(&config.controller, &config.schedule()).unwrap();
+        let mut link = ControllerFmu::new(&fmu, &parameters, config.controller.sample_time).unwrap();
+        let got = run(&config, &mut link).unwrap().trace;
+        assert_same_trace(&format!("the controller FMU ({variant:?})"), &want, &got);
+    }
 }
 
-fn initialised(fmu: &std::sync::Arc<Fmu>, name: &str) -> Instance {
+/// An instance initialised with its start values but the Integer parameters
+/// `integers` (by name).
+fn initialised(fmu: &std::sync::Arc<Fmu>, name: &str, integers: &[(&str, i32)]) -> Instance {
     let mut i = fmu.instantiate(name, false).unwrap();
+    for (variable, value) in integers {
+        i.set_integer(&[fmu.integer_vr(variable).unwrap()], &[*value])
+            .unwrap();
+    }
     i.setup_experiment(0.0, None).unwrap();
     i.enter_initialization_mode().unwrap();
     i.exit_initialization_mode().unwrap();
@@ -91,12 +111,20 @@ fn initialised(fmu: &std::sync::Arc<Fmu>, name: &str) -> Instance {
 
 #[test]
 fn the_plant_fmu_and_the_controller_fmu() {
-    let (config, want) = reference();
+    for variant in VARIANTS {
+        the_plant_fmu_and_the_controller_fmu_with(variant);
+    }
+}
+
+fn the_plant_fmu_and_the_controller_fmu_with(variant: Variant) {
+    let (config, want) = reference(variant);
     let (_c, controller_fmu) = unpacked(&fmu_models::controller::description());
     let (_p, plant_fmu) = unpacked(&fmu_models::plant::description());
-    // Both at their start values: the paper's controller and plant.
-    let mut controller = initialised(&controller_fmu, "controller");
-    let mut plant = initialised(&plant_fmu, "plant");
+    // Both at their start values (the paper's controller and plant), but the
+    // controller's variant.
+    let index = adrc::interface::variant_index(variant);
+    let mut controller = initialised(&controller_fmu, "controller", &[("variant", index)]);
+    let mut plant = initialised(&plant_fmu, "plant", &[]);
     let vr = |fmu: &Fmu, name: &str| fmu.real_vr(name).unwrap();
     let measured = MEASUREMENTS.map(|s| vr(&controller_fmu, s.name));
     let outputs: Vec<u32> = OUTPUTS.iter().map(|s| vr(&controller_fmu, s.name)).collect();
@@ -125,14 +153,24 @@ fn the_plant_fmu_and_the_controller_fmu() {
         plant.do_step(t, ts).unwrap();
         rows.push(TraceRow::new(t, m, &x, sample));
     }
-    assert_same_trace("the plant FMU with the controller FMU", &want, &Trace { rows });
+    assert_same_trace(
+        &format!("the plant FMU with the controller FMU ({variant:?})"),
+        &want,
+        &Trace { rows },
+    );
 }
 
 const TIMEOUT: Duration = Duration::from_secs(5);
 
 #[test]
 fn the_service_over_zenoh() {
-    let (config, want) = reference();
+    for variant in VARIANTS {
+        the_service_over_zenoh_with(variant);
+    }
+}
+
+fn the_service_over_zenoh_with(variant: Variant) {
+    let (config, want) = reference(variant);
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
         .local_addr()
@@ -161,12 +199,18 @@ fn the_service_over_zenoh() {
     let got = run(&config, &mut link).unwrap().trace;
     drop(link);
     server.shutdown().unwrap();
-    assert_same_trace("the service over zenoh", &want, &got);
+    assert_same_trace(&format!("the service over zenoh ({variant:?})"), &want, &got);
 }
 
 #[test]
 fn the_service_over_iceoryx2() {
-    let (config, want) = reference();
+    for variant in VARIANTS {
+        the_service_over_iceoryx2_with(variant);
+    }
+}
+
+fn the_service_over_iceoryx2_with(variant: Variant) {
+    let (config, want) = reference(variant);
     let options = Iceoryx2Options {
         prefix: Some(format!("adrcconf{}_", std::process::id())),
         busy_poll: false,
@@ -185,5 +229,5 @@ fn the_service_over_iceoryx2() {
     let got = run(&config, &mut link).unwrap().trace;
     drop(link);
     server.shutdown().unwrap();
-    assert_same_trace("the service over iceoryx2", &want, &got);
+    assert_same_trace(&format!("the service over iceoryx2 ({variant:?})"), &want, &got);
 }

@@ -18,7 +18,7 @@ use std::f64::consts::FRAC_PI_2;
 use adrc::interface::{Setup, Signal, Value, MEASUREMENTS, OUTPUTS, OUTPUT_COUNT, PARAMETERS};
 use adrc::{
     Controller, ControllerConfig, ControllerError, ControllerState, Measurement, PendingSample, Schedule,
-    StepError,
+    StepError, Variant,
 };
 use fmu_export::{Model, ModelError, Unavailable, Values};
 use modeldesc::{Capabilities, DefaultExperiment, ModelDescription, Start, VarType, Variable};
@@ -26,7 +26,7 @@ use modeldesc::{Capabilities, DefaultExperiment, ModelDescription, Start, VarTyp
 use crate::table::{self, VariableTable};
 use crate::units;
 
-pub use adrc::interface::{DISCRETISATIONS, MAX_SEGMENTS};
+pub use adrc::interface::{DISCRETISATIONS, MAX_SEGMENTS, VARIANTS};
 
 /// Relative tolerance of the time checks of fmi2DoStep (the one of the
 /// `fmu-export` plumbing, which owns time and does every check).
@@ -303,7 +303,8 @@ fn inputs(values: &Values) -> (Measurement, f64, f64) {
 
 impl Model for AdrcModel {
     type State = Option<ControllerState>;
-    const STATE_VERSION: u32 = 1;
+    /// 2: the controller state carries the preview variant's part.
+    const STATE_VERSION: u32 = 2;
 
     fn description() -> ModelDescription {
         description()
@@ -315,6 +316,13 @@ impl Model for AdrcModel {
 
     fn initialize(&mut self, values: &Values) -> Result<(), ModelError> {
         let (config, schedule, external_reference) = config_from(values)?;
+        if external_reference && config.variant == Variant::Preview {
+            return Err(ModelError(
+                "variant = 1 (preview) follows its own schedule, whose future it inverts: it cannot take \
+                 f* from the inputs; set external_reference = false"
+                    .into(),
+            ));
+        }
         let controller = Controller::new(&config, schedule).map_err(build_error)?;
         self.running = Some(Running {
             controller,
@@ -426,6 +434,7 @@ mod tests {
             ("segment8_target", 51),
             ("eso_extended_states", 0),
             ("discretisation", 2),
+            ("variant", 3),
             ("external_reference", vr::EXTERNAL_REFERENCE),
         ] {
             assert_eq!(md.by_name(name).unwrap().value_reference, vr, "{name}");
@@ -450,6 +459,21 @@ mod tests {
         assert_eq!(
             md.by_name("discretisation").unwrap().description,
             format!("Discretisation of the observers: {listed}")
+        );
+    }
+
+    #[test]
+    fn the_variant_is_documented_from_its_list() {
+        let listed = VARIANTS
+            .iter()
+            .enumerate()
+            .map(|(i, (_, text))| format!("{i} = {text}"))
+            .collect::<Vec<_>>()
+            .join("; ");
+        let md = description();
+        assert_eq!(
+            md.by_name("variant").unwrap().description,
+            format!("Controller variant: {listed}")
         );
     }
 

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="PendubotADRC" guid="{db93e3d5-23a1-9030-c849-03d33b5b63e2}" description="Flatness-based cascade-ESO ADRC for the Pendubot (Ramirez-Neria et al., IEEE Access 2021)" generationTool="pendubot-adrc modeldesc 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="PendubotADRC" guid="{253f4f14-33f2-1904-ed70-cad73e7c2a53}" description="Flatness-based cascade-ESO ADRC for the Pendubot (Ramirez-Neria et al., IEEE Access 2021)" generationTool="pendubot-adrc modeldesc 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="PendubotADRC" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="rad">
@@ -261,6 +261,10 @@
       <Integer start="0" min="0" max="1"/>
     </ScalarVariable>
     <!-- index 56 -->
+    <ScalarVariable name="variant" valueReference="3" causality="parameter" variability="fixed" initial="exact" description="Controller variant: 0 = paper, the paper&apos;s cascade-ESO ADRC (the default); 1 = preview, the stable inversion of the model along the schedule tracked by a TV-LQR, after a probe that finds joint-2 viscous friction (docs/FRICTION.md; not the paper&apos;s)">
+      <Integer start="0" min="0" max="1"/>
+    </ScalarVariable>
+    <!-- index 57 -->
     <ScalarVariable name="external_reference" valueReference="0" causality="parameter" variability="fixed" initial="exact" description="Take f* and its second derivative from the inputs instead of the schedule">
       <Boolean start="false"/>
     </ScalarVariable>

@@ -27,7 +27,7 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use adrc::{Betas, Schedule, Segment};
+use crate::{Betas, Schedule, Segment};
 
 /// The probe: f* from its rest to `amplitude` over `up`, and back over `down`
 /// (s), before the schedule's first move.
@@ -41,15 +41,18 @@ pub struct Probe {
     pub down: (f64, f64),
     /// The estimator's windows (s), one on each move.
     pub windows: [(f64, f64); 2],
-    /// When the estimate is taken and the tracker changes (s); the schedule must
-    /// rest until after it.
+    /// When the estimate is taken (s): the tracker for it is built from then on.
     pub decision: f64,
+    /// When the tracker for the estimate takes over from the probe's (s); the
+    /// schedule must rest until then.
+    pub takeover: f64,
 }
 
 impl Default for Probe {
     /// 0.03 rad out over [0.3, 1.3] s and back over [1.3, 2.3] s, windows
-    /// [0.2, 1.35] and [1.25, 2.6] s, the decision at 2.8 s: before the paper's first
-    /// move at 3.5 s, with the rest of the first move's preview after it.
+    /// [0.2, 1.35] and [1.25, 2.6] s, the decision at 2.8 s and the takeover at
+    /// 3.2 s: before the paper's first move at 3.5 s, whose preview starts after
+    /// it (the first move leaves upright, where f has no zeros).
     fn default() -> Self {
         Self {
             amplitude: 0.03,
@@ -57,6 +60,7 @@ impl Default for Probe {
             down: (1.3, 2.3),
             windows: [(0.2, 1.35), (1.25, 2.6)],
             decision: 2.8,
+            takeover: 3.2,
         }
     }
 }
@@ -82,45 +86,35 @@ impl Probe {
     }
 }
 
-/// One window's running integrals: n_i and d_i of the module docs.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Window {
-    t0: f64,
-    t1: f64,
-    n: f64,
-    d: f64,
-}
+/// The running integrals n_i and d_i of the module docs, window by window: the
+/// estimator's whole state, kept by its caller.
+pub type WindowSums = [[f64; 2]; 2];
 
-/// The running estimate of b (module docs).
+/// The estimate of b from the probe's windows (module docs). It keeps no state:
+/// the sums are the caller's ([`WindowSums`], zero at the start).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ViscousEstimator {
     betas: Betas,
     g: f64,
     sample_time: f64,
-    windows: [Window; 2],
+    windows: [(f64, f64); 2],
 }
 
 impl ViscousEstimator {
     /// An estimator for the model β1..β5, gravity `g`, sample time `sample_time`,
     /// over the probe's windows.
     pub fn new(betas: Betas, g: f64, sample_time: f64, probe: &Probe) -> Self {
-        let window = |(t0, t1): (f64, f64)| Window {
-            t0,
-            t1,
-            n: 0.0,
-            d: 0.0,
-        };
         Self {
             betas,
             g,
             sample_time,
-            windows: probe.windows.map(window),
+            windows: probe.windows,
         }
     }
 
-    /// Adds the sample at `t`: the measured angles and the estimated rates
+    /// Adds the sample at `t` to `sums`: the measured angles and the estimated rates
     /// [θ̇1, θ̇2] (rectangle rule).
-    pub fn update(&mut self, t: f64, theta1: f64, theta2: f64, rates: [f64; 2]) {
+    pub fn update(&self, sums: &mut WindowSums, t: f64, theta1: f64, theta2: f64, rates: [f64; 2]) {
         let Betas { b2, b3, b5, .. } = self.betas;
         let delta1 = theta1 - FRAC_PI_2;
         let (s2, c2) = theta2.sin_cos();
@@ -128,26 +122,26 @@ impl ViscousEstimator {
         let g2 = b5 * self.g * (theta1 + theta2).cos();
         let dl_dtheta2 = -b3 * s2 * (w1 * w1 + w1 * w2) - g2;
         let q = b2 * (theta1 + theta2) + b3 * c2 * delta1;
-        for w in &mut self.windows {
-            if !(w.t0..=w.t1).contains(&t) {
+        for (&(t0, t1), [n, d]) in self.windows.iter().zip(sums.iter_mut()) {
+            if !(t0..=t1).contains(&t) {
                 continue;
             }
-            let omega = PI / (w.t1 - w.t0);
-            let a = omega * (t - w.t0);
+            let omega = PI / (t1 - t0);
+            let a = omega * (t - t0);
             let phi = a.sin().powi(2);
             let dphi = omega * (2.0 * a).sin();
             let ddphi = 2.0 * omega * omega * (2.0 * a).cos();
-            w.n += (ddphi * q - dphi * b3 * s2 * delta1 * w2 - phi * dl_dtheta2) * self.sample_time;
-            w.d += dphi * theta2 * self.sample_time;
+            *n += (ddphi * q - dphi * b3 * s2 * delta1 * w2 - phi * dl_dtheta2) * self.sample_time;
+            *d += dphi * theta2 * self.sample_time;
         }
     }
 
-    /// b̂ (N·m·s/rad), or None while the windows have seen no motion of θ2.
-    pub fn estimate(&self) -> Option<f64> {
-        let (n, d) = self
-            .windows
+    /// b̂ (N·m·s/rad) from `sums`, or None while the windows have seen no motion of
+    /// θ2.
+    pub fn estimate(&self, sums: &WindowSums) -> Option<f64> {
+        let (n, d) = sums
             .iter()
-            .fold((0.0, 0.0), |(n, d), w| (n + w.n * w.d, d + w.d * w.d));
+            .fold((0.0, 0.0), |(n, d), [wn, wd]| (n + wn * wd, d + wd * wd));
         (d > 0.0).then(|| n / d)
     }
 }

@@ -1,0 +1,210 @@
+//! The nonlinear Pendubot model (1): M(q)q̈ + C(q, q̇)q̇ + G(q) = τ, with optional
+//! joint friction. The plant integrates it; the preview variant of the controller
+//! inverts and linearises it (its own model, `[controller.model]`, never the
+//! plant's).
+
+use crate::params::{Betas, PhysicalParams};
+use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
+use serde::{Deserialize, Serialize};
+
+/// The plant's continuous state [θ1, θ2, θ̇1, θ̇2] (rad, rad/s).
+pub type State = [f64; 4];
+
+/// Joint friction: τ_f,i = viscous_i·θ̇_i + coulomb_i·tanh(θ̇_i / coulomb_velocity).
+/// Joint 2's friction acts on the relative rate θ̇2. Off by default.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Friction {
+    /// Viscous coefficients (N·m·s/rad) of joints 1 and 2.
+    pub viscous: [f64; 2],
+    /// Coulomb torques (N·m) of joints 1 and 2.
+    pub coulomb: [f64; 2],
+    /// Rate (rad/s) over which the Coulomb term is smoothed by tanh, so that the
+    /// right-hand side stays smooth for the integrator.
+    pub coulomb_velocity: f64,
+}
+
+impl Default for Friction {
+    fn default() -> Self {
+        Self {
+            viscous: [0.0; 2],
+            coulomb: [0.0; 2],
+            coulomb_velocity: 1e-3,
+        }
+    }
+}
+
+impl Friction {
+    /// The friction torques at joint rates `rates`.
+    #[inline]
+    pub fn torque(&self, rates: [f64; 2]) -> [f64; 2] {
+        let f = |i: usize| {
+            let mut t = self.viscous[i] * rates[i];
+            if self.coulomb[i] != 0.0 {
+                t += self.coulomb[i] * (rates[i] / self.coulomb_velocity).tanh();
+            }
+            t
+        };
+        [f(0), f(1)]
+    }
+
+    /// Whether any friction term is on.
+    pub fn is_off(&self) -> bool {
+        self.viscous == [0.0; 2] && self.coulomb == [0.0; 2]
+    }
+}
+
+/// The Pendubot of (1) with the Coriolis matrix derived from Euler–Lagrange
+/// (ERRATA.md).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pendubot {
+    betas: Betas,
+    g: f64,
+    friction: Friction,
+}
+
+impl Pendubot {
+    /// A Pendubot with the given physical parameters and friction.
+    pub fn new(params: &PhysicalParams, friction: Friction) -> Self {
+        Self {
+            betas: params.betas(),
+            g: params.g,
+            friction,
+        }
+    }
+
+    /// A Pendubot with the given β1..β5, gravity `g` and friction (a model that
+    /// need not come from physical parameters: one β scaled, a rotor added).
+    pub fn from_betas(betas: Betas, g: f64, friction: Friction) -> Self {
+        Self { betas, g, friction }
+    }
+
+    /// β1..β5 of the model.
+    pub fn betas(&self) -> &Betas {
+        &self.betas
+    }
+
+    /// The joint friction of the model.
+    pub fn friction(&self) -> &Friction {
+        &self.friction
+    }
+
+    /// M(q) of (1).
+    #[inline]
+    pub fn mass_matrix(&self, theta2: f64) -> Matrix2<f64> {
+        let Betas { b1, b2, b3, .. } = self.betas;
+        let c2 = theta2.cos();
+        Matrix2::new(b1 + b2 + 2.0 * b3 * c2, b2 + b3 * c2, b2 + b3 * c2, b2)
+    }
+
+    /// C(q, q̇) = [[−β3 s2 θ̇2, −β3 s2 (θ̇1+θ̇2)], [β3 s2 θ̇1, 0]] (ERRATA.md: the
+    /// printed C does not satisfy the skew-symmetry of Ṁ − 2C).
+    #[inline]
+    pub fn coriolis_matrix(&self, theta2: f64, rates: [f64; 2]) -> Matrix2<f64> {
+        let h = self.betas.b3 * theta2.sin();
+        let [w1, w2] = rates;
+        Matrix2::new(-h * w2, -h * (w1 + w2), h * w1, 0.0)
+    }
+
+    /// G(q) of (1).
+    #[inline]
+    pub fn gravity(&self, theta1: f64, theta2: f64) -> Vector2<f64> {
+        let c12 = (theta1 + theta2).cos();
+        let g = self.g;
+        Vector2::new(
+            self.betas.b4 * g * theta1.cos() + self.betas.b5 * g * c12,
+            self.betas.b5 * g * c12,
+        )
+    }
+
+    /// Total energy: ½ q̇ᵀ M(q) q̇ + g (β4 sin θ1 + β5 sin(θ1 + θ2)) (J).
+    pub fn energy(&self, x: &State) -> f64 {
+        let [t1, t2, w1, w2] = *x;
+        let rates = Vector2::new(w1, w2);
+        let kinetic = 0.5 * rates.dot(&(self.mass_matrix(t2) * rates));
+        let potential = self.g * (self.betas.b4 * t1.sin() + self.betas.b5 * (t1 + t2).sin());
+        kinetic + potential
+    }
+
+    /// ẋ for torque `tau1` on joint 1 and `tau2` (a disturbance) on joint 2.
+    #[inline]
+    pub fn derivative(&self, x: &State, tau1: f64, tau2: f64) -> State {
+        let [t1, t2, w1, w2] = *x;
+        let Betas { b1, b2, b3, b4, b5 } = self.betas;
+        let g = self.g;
+        let (s2, c2) = t2.sin_cos();
+        let c1 = t1.cos();
+        let c12 = (t1 + t2).cos();
+        // M(q) entries.
+        let m11 = b1 + b2 + 2.0 * b3 * c2;
+        let m12 = b2 + b3 * c2;
+        let m22 = b2;
+        // C(q, q̇) q̇ with C of ERRATA.md, and G(q).
+        let h = b3 * s2;
+        let cq1 = -h * w2 * w1 - h * (w1 + w2) * w2;
+        let cq2 = h * w1 * w1;
+        let g1 = b4 * g * c1 + b5 * g * c12;
+        let g2 = b5 * g * c12;
+        let mut r1 = tau1 - cq1 - g1;
+        let mut r2 = tau2 - cq2 - g2;
+        if !self.friction.is_off() {
+            let [f1, f2] = self.friction.torque([w1, w2]);
+            r1 -= f1;
+            r2 -= f2;
+        }
+        let det = m11 * m22 - m12 * m12;
+        let a1 = (m22 * r1 - m12 * r2) / det;
+        let a2 = (m11 * r2 - m12 * r1) / det;
+        [w1, w2, a1, a2]
+    }
+
+    /// The tangent linearisation of ẋ = f(x, τ1) at `x` and `tau1`: ∂f/∂x and
+    /// ∂f/∂τ1, for x = [θ1, θ2, θ̇1, θ̇2]. Central differences of
+    /// [`Self::derivative`] with a step far below the Coulomb smoothing rate, so that
+    /// a Coulomb term appears with its slope at zero rate, coulomb_i/coulomb_velocity
+    /// (its exact derivative there to within 1e-6 relative).
+    pub fn jacobian(&self, x: &State, tau1: f64) -> (Matrix4<f64>, Vector4<f64>) {
+        let step = 1e-4 * self.friction.coulomb_velocity.min(1.0);
+        let mut a = Matrix4::zeros();
+        for j in 0..4 {
+            let (mut up, mut down) = (*x, *x);
+            up[j] += step;
+            down[j] -= step;
+            let (fu, fd) = (self.derivative(&up, tau1, 0.0), self.derivative(&down, tau1, 0.0));
+            for i in 0..4 {
+                a[(i, j)] = (fu[i] - fd[i]) / (2.0 * step);
+            }
+        }
+        // f is affine in τ1: a unit difference is exact.
+        let (f1, f0) = (self.derivative(x, tau1 + 1.0, 0.0), self.derivative(x, tau1, 0.0));
+        let b = Vector4::from_fn(|i, _| f1[i] - f0[i]);
+        (a, b)
+    }
+
+    /// The tangent linearisation of link 1's motion with joint 2 locked at `x`'s
+    /// θ2 (as a static friction larger than the torque on joint 2 holds it): the
+    /// two links turn as one body, M11(θ2) θ̈1 = τ1 − G1(θ1, θ2) − τ_f,1(θ̇1).
+    /// ∂f/∂x and ∂f/∂τ1 for x = [θ1, θ̇1], by central differences as in
+    /// [`Self::jacobian`].
+    pub fn locked_jacobian(&self, x: &State, tau1: f64) -> (Matrix2<f64>, Vector2<f64>) {
+        let m11 = self.mass_matrix(x[1])[(0, 0)];
+        let accel = |theta1: f64, rate1: f64| {
+            let friction = self.friction.torque([rate1, 0.0])[0];
+            (tau1 - self.gravity(theta1, x[1])[0] - friction) / m11
+        };
+        let step = 1e-4 * self.friction.coulomb_velocity.min(1.0);
+        let d_theta = (accel(x[0] + step, x[2]) - accel(x[0] - step, x[2])) / (2.0 * step);
+        let d_rate = (accel(x[0], x[2] + step) - accel(x[0], x[2] - step)) / (2.0 * step);
+        (
+            Matrix2::new(0.0, 1.0, d_theta, d_rate),
+            Vector2::new(0.0, 1.0 / m11),
+        )
+    }
+
+    /// A rest configuration of the Pendubot with link 2 upright: θ1 = π/2 + s,
+    /// θ2 = −s, at rest, and the torque τ1 that holds it there (G1).
+    pub fn upright_rest(&self, s: f64) -> (State, f64) {
+        let x = [std::f64::consts::FRAC_PI_2 + s, -s, 0.0, 0.0];
+        (x, self.gravity(x[0], x[1])[0])
+    }
+}

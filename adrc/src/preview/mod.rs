@@ -1,0 +1,24 @@
+//! The preview variant of the controller (`[controller] variant = "preview"`):
+//! flatness-based like the paper's ADRC, positions only, 1 ms, but it uses the
+//! schedule's future. docs/FRICTION.md gives the cause it is designed from (the
+//! zeros of τ1 → f that joint-2 friction and the tilted rests put in the right
+//! half-plane) and what it passes.
+//!
+//! - [`tracker`]: the stable inversion of the nonlinear model (1) along the
+//!   schedule, tracked by a time-varying LQR with a Kalman-gain estimator of the
+//!   rates and of a joint-1 torque disturbance (an ESO's extended state);
+//! - [`identify`]: the probe of the flat output in the first rest, and the
+//!   modulating-function estimate of the joint-2 viscous coefficient b from it;
+//! - [`probing`]: the variant itself: the probe, then the tracker for b̂, built in
+//!   pieces so that no sample waits for it.
+
+pub mod identify;
+pub mod probing;
+pub mod tracker;
+
+pub use identify::{Probe, ViscousEstimator, WindowSums};
+pub use probing::{PreviewState, ProbingPreview};
+pub use tracker::{
+    stable_inversion, Estimate, InversionJob, PreviewError, PreviewLqr, PreviewTuning, Reference, TrackerJob,
+    Tracking,
+};
