@@ -158,6 +158,21 @@ impl Controller {
     /// Builds the controller; every value of `config` and `schedule` is checked and
     /// an error names the first bad one.
     pub fn new(config: &ControllerConfig, schedule: Schedule) -> Result<Self, ControllerError> {
+        Self::build(config, schedule, true)
+    }
+
+    /// Checks `config` and `schedule` as [`Self::new`] does, without building what
+    /// only running needs: for the preview variant, its trackers (the inversion of
+    /// the whole schedule, tens of milliseconds); their horizon and the schedule's
+    /// first rest are checked. [`Self::new`] can still refuse a schedule that the
+    /// preview variant cannot invert.
+    pub fn check(config: &ControllerConfig, schedule: &Schedule) -> Result<(), ControllerError> {
+        Self::build(config, schedule.clone(), false).map(|_| ())
+    }
+
+    /// [`Self::new`], or with `trackers` false [`Self::check`]'s controller, which
+    /// is only checked.
+    fn build(config: &ControllerConfig, schedule: Schedule, trackers: bool) -> Result<Self, ControllerError> {
         // Every parameter in its declared range (adrc::interface), first.
         crate::interface::check(
             &crate::interface::PARAMETERS,
@@ -228,12 +243,16 @@ impl Controller {
                 .into());
             }
         }
-        let preview = match config.variant {
-            Variant::Paper => None,
-            Variant::Preview => Some(Box::new(
+        let preview = match (config.variant, trackers) {
+            (Variant::Paper, _) => None,
+            (Variant::Preview, true) => Some(Box::new(
                 ProbingPreview::new(&config.model, schedule.clone(), ts, config.torque_limit)
                     .map_err(|e| preview_error(e, &schedule))?,
             )),
+            (Variant::Preview, false) => {
+                ProbingPreview::check(&schedule, ts).map_err(|e| preview_error(e, &schedule))?;
+                None
+            }
         };
         Ok(Self {
             zoh,

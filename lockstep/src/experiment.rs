@@ -110,8 +110,8 @@ impl ExperimentConfig {
             .unwrap_or(PAPER_DISTURBANCE_ONSET)
     }
 
-    /// Checks everything, building the controller once to check its part; the error
-    /// names the first bad key.
+    /// Checks everything (the controller's part by `adrc::Controller::check`, which
+    /// builds no tracker of the preview variant); the error names the first bad key.
     pub fn validate(&self) -> Result<(), ControllerError> {
         self.plant.validate("plant")?;
         self.sensor.validate("sensor")?;
@@ -121,7 +121,7 @@ impl ExperimentConfig {
         }
         disturbance::validate(&self.experiment.disturbances, "experiment.disturbances")?;
         disturbance::validate_gaussian(&self.experiment.gaussian_pulses, "experiment.gaussian_pulses")?;
-        Controller::new(&self.controller, self.schedule())?;
+        Controller::check(&self.controller, &self.schedule())?;
         Ok(())
     }
 

@@ -128,16 +128,10 @@ impl ProbingPreview {
         sample_time: f64,
         torque_limit: Option<f64>,
     ) -> Result<Self, PreviewError> {
-        let probe = Probe::default();
-        let first_move = schedule.segments.first().map_or(f64::INFINITY, |s| s.start);
-        if first_move < probe.takeover {
-            return Err(PreviewError::NotAtRest(probe.takeover));
-        }
-        let last_move = schedule.segments.last().map_or(probe.takeover, |s| s.end);
-        let horizon = last_move.max(probe.takeover) + HORIZON_TAIL;
         // The schedule's horizon first (the probe's is shorter): a hostile one is
         // refused before anything is allocated for it.
-        last_sample(horizon, sample_time)?;
+        let horizon = Self::check(&schedule, sample_time)?;
+        let probe = Probe::default();
         let probing = PreviewLqr::new(
             model,
             Friction::default(),
@@ -168,6 +162,21 @@ impl ProbingPreview {
             built: None,
             job: None,
         })
+    }
+
+    /// Checks what [`Self::new`] can check without building anything: the schedule
+    /// rests until the takeover, and its horizon has at most
+    /// [`super::tracker::MAX_POINTS`] samples. The horizon (s).
+    pub fn check(schedule: &Schedule, sample_time: f64) -> Result<f64, PreviewError> {
+        let probe = Probe::default();
+        let first_move = schedule.segments.first().map_or(f64::INFINITY, |s| s.start);
+        if first_move < probe.takeover {
+            return Err(PreviewError::NotAtRest(probe.takeover));
+        }
+        let last_move = schedule.segments.last().map_or(probe.takeover, |s| s.end);
+        let horizon = last_move.max(probe.takeover) + HORIZON_TAIL;
+        last_sample(horizon, sample_time)?;
+        Ok(horizon)
     }
 
     /// The job of the schedule's tracker for the estimate `b`.
