@@ -493,15 +493,34 @@ pub const VARIANTS: [(Variant, &str); 2] = [
 
 /// The index of `v` in [`VARIANTS`].
 pub fn variant_index(v: Variant) -> i32 {
-    VARIANTS.iter().position(|(x, _)| *x == v).map_or(0, |i| i as i32)
+    index_in(&VARIANTS, v)
 }
 
 /// The index of `d` in [`DISCRETISATIONS`].
 pub fn discretisation_index(d: Discretisation) -> i32 {
-    DISCRETISATIONS
-        .iter()
-        .position(|(x, _)| *x == d)
-        .map_or(0, |i| i as i32)
+    index_in(&DISCRETISATIONS, d)
+}
+
+/// The index of `x` in a table of an Integer parameter's values (0 if it is not
+/// there).
+fn index_in<T: PartialEq>(table: &[(T, &str)], x: T) -> i32 {
+    table.iter().position(|(y, _)| *y == x).map_or(0, |i| i as i32)
+}
+
+/// The value at index `i` of a table of an Integer parameter's values, or an error
+/// about `key`.
+fn choice<T: Copy>(table: &[(T, &str)], key: &str, i: i32) -> Result<T, ConfigError> {
+    usize::try_from(i)
+        .ok()
+        .and_then(|i| table.get(i))
+        .map(|(x, _)| *x)
+        .ok_or_else(|| {
+            ConfigError::new(
+                key,
+                &format!("must be between 0 and {}", table.len() - 1),
+                i as f64,
+            )
+        })
 }
 
 fn real(v: Value) -> f64 {
@@ -810,14 +829,7 @@ const COUNTS: [Parameter<Setup>; 4] = [
                       1 = exact zero-order hold of the linear observers (not the paper's)",
         get: |s| Value::Integer(discretisation_index(s.config.discretisation)),
         set: |s, v| {
-            let d = integer(v);
-            s.config.discretisation = usize::try_from(d)
-                .ok()
-                .and_then(|i| DISCRETISATIONS.get(i))
-                .map(|(d, _)| *d)
-                .ok_or_else(|| {
-                    ConfigError::new("controller.discretisation", "must be between 0 and 1", d as f64)
-                })?;
+            s.config.discretisation = choice(&DISCRETISATIONS, "controller.discretisation", integer(v))?;
             Ok(())
         },
     },
@@ -836,12 +848,7 @@ const COUNTS: [Parameter<Setup>; 4] = [
                       after a probe that finds joint-2 viscous friction (docs/FRICTION.md; not the paper's)",
         get: |s| Value::Integer(variant_index(s.config.variant)),
         set: |s, v| {
-            let i = integer(v);
-            s.config.variant = usize::try_from(i)
-                .ok()
-                .and_then(|i| VARIANTS.get(i))
-                .map(|(v, _)| *v)
-                .ok_or_else(|| ConfigError::new("controller.variant", "must be between 0 and 1", i as f64))?;
+            s.config.variant = choice(&VARIANTS, "controller.variant", integer(v))?;
             Ok(())
         },
     },

@@ -22,3 +22,11 @@ pub use tracker::{
     stable_inversion, Estimate, InversionJob, PreviewError, PreviewLqr, PreviewTuning, Reference, TrackerJob,
     Tracking,
 };
+
+/// The paper's model and schedule, for the tests of the preview modules.
+#[cfg(test)]
+fn paper() -> (crate::PhysicalParams, crate::Schedule) {
+    let params = crate::PhysicalParams::default();
+    let schedule = crate::Schedule::paper(&params.betas());
+    (params, schedule)
+}

@@ -398,11 +398,7 @@ impl ProbingPreview {
 mod tests {
     use super::*;
 
-    fn paper() -> (PhysicalParams, Schedule) {
-        let params = PhysicalParams::default();
-        let schedule = Schedule::paper(&params.betas());
-        (params, schedule)
-    }
+    use crate::preview::paper;
 
     /// The decision and the takeover fall on the samples of 2.8 s and 3.2 s, and
     /// the reference ends 5 s after the last move.

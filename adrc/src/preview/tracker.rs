@@ -960,11 +960,7 @@ impl Tracking {
 mod tests {
     use super::*;
 
-    fn paper() -> (PhysicalParams, Schedule) {
-        let params = PhysicalParams::default();
-        let schedule = Schedule::paper(&params.betas());
-        (params, schedule)
-    }
+    use crate::preview::paper;
 
     /// The reference holds f on f* at every sample and satisfies the passive row;
     /// at the rests τ* is the gravity torque; and it moves before the schedule does

@@ -448,32 +448,23 @@ mod tests {
     }
 
     #[test]
-    fn the_discretisation_is_documented_from_its_list() {
-        let listed = DISCRETISATIONS
-            .iter()
-            .enumerate()
-            .map(|(i, (_, text))| format!("{i} = {text}"))
-            .collect::<Vec<_>>()
-            .join("; ");
+    fn the_integer_choices_are_documented_from_their_lists() {
+        fn listed<T>(table: &[(T, &str)]) -> String {
+            table
+                .iter()
+                .enumerate()
+                .map(|(i, (_, text))| format!("{i} = {text}"))
+                .collect::<Vec<_>>()
+                .join("; ")
+        }
         let md = description();
         assert_eq!(
             md.by_name("discretisation").unwrap().description,
-            format!("Discretisation of the observers: {listed}")
+            format!("Discretisation of the observers: {}", listed(&DISCRETISATIONS))
         );
-    }
-
-    #[test]
-    fn the_variant_is_documented_from_its_list() {
-        let listed = VARIANTS
-            .iter()
-            .enumerate()
-            .map(|(i, (_, text))| format!("{i} = {text}"))
-            .collect::<Vec<_>>()
-            .join("; ");
-        let md = description();
         assert_eq!(
             md.by_name("variant").unwrap().description,
-            format!("Controller variant: {listed}")
+            format!("Controller variant: {}", listed(&VARIANTS))
         );
     }
 
