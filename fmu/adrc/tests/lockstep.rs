@@ -292,3 +292,69 @@ fn outputs_in_initialization_mode_use_the_parameters_set_so_far() {
     c.get_real(&[vr("tau1")], &mut y).unwrap();
     assert_eq!(y[0].to_bits(), ctrl.evaluate(m).unwrap().tau1.to_bits());
 }
+
+/// The preview variant, `variant` = 1, in an instance at its start values
+/// otherwise.
+fn started_preview(name: &str) -> (Instance, [u32; 2], u32) {
+    let fmu = common::fmu();
+    let mut c = fmu.instantiate(name, false).unwrap();
+    c.set_integer(&[fmu.integer_vr("variant").unwrap()], &[1])
+        .unwrap();
+    c.setup_experiment(0.0, None).unwrap();
+    c.enter_initialization_mode().unwrap();
+    c.exit_initialization_mode().unwrap();
+    let inputs = [fmu.real_vr("theta1").unwrap(), fmu.real_vr("theta2").unwrap()];
+    (c, inputs, fmu.real_vr("tau1").unwrap())
+}
+
+/// τ_k of the in-process preview variant for [`measurement`], and its b̂.
+fn preview_reference(n: u64) -> (Vec<u64>, Option<f64>) {
+    let config = ControllerConfig {
+        variant: adrc::Variant::Preview,
+        ..ControllerConfig::default()
+    };
+    let mut ctrl = Controller::new(&config, Schedule::paper(&config.model.betas())).unwrap();
+    let taus = (0..n)
+        .map(|k| ctrl.step(measurement(k, 0.0)).unwrap().tau1.to_bits())
+        .collect();
+    (taus, ctrl.state().preview.viscous)
+}
+
+/// The preview variant's state, saved while its tracker for b̂ is being built
+/// (3.0 s) and after the takeover (5.0 s), continues to the bit when restored, in
+/// the same instance and in a fresh one (which builds the tracker it needs).
+#[test]
+fn a_preview_state_round_trip_continues_to_the_bit() {
+    let n = 6000;
+    let (want, viscous) = preview_reference(n);
+    let b = viscous.expect("decided at 2.8 s");
+    assert!(b > 0.0, "b̂ = {b}: the measurements must give a tracker to build");
+    let (mut c, i, t) = started_preview("preview");
+    let mut got = Vec::new();
+    let mut blobs = Vec::new();
+    for k in 0..n {
+        if k == 3000 || k == 5000 {
+            let saved = c.get_state().unwrap();
+            blobs.push((k, c.serialize_state(&saved).unwrap()));
+            c.free_state(saved).unwrap();
+        }
+        got.push(one_sample(&mut c, i, t, k, measurement(k, 0.0)).to_bits());
+    }
+    assert_eq!(got, want);
+    let (mut fresh, i2, t2) = started_preview("fresh");
+    for (from, blob) in &blobs {
+        for (other, i, t, which) in [(&mut c, i, t, "the same"), (&mut fresh, i2, t2, "a fresh")] {
+            let st = other.deserialize_state(blob).unwrap();
+            other.set_state(&st).unwrap();
+            other.free_state(st).unwrap();
+            let again: Vec<u64> = (*from..n)
+                .map(|k| one_sample(other, i, t, k, measurement(k, 0.0)).to_bits())
+                .collect();
+            assert_eq!(
+                &want[*from as usize..],
+                &again[..],
+                "from sample {from}, in {which} instance"
+            );
+        }
+    }
+}
