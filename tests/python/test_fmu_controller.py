@@ -57,6 +57,38 @@ def test_replay_of_the_trace_gives_every_torque_to_the_bit(fmu, unzipped, trace)
     assert mismatches == 0
 
 
+def test_the_preview_variant_replays_pendubot_run_to_the_bit(fmu, unzipped, pendubot_bin, tmp_path):
+    """`variant` = 1 is `[controller] variant = "preview"` of `pendubot run`: FMPy
+    replaying that run's angles gets every torque to the bit, through the probe,
+    the building of the tracker for b̂ and the takeover."""
+    config = tmp_path / "preview.toml"
+    config.write_text('[controller]\nvariant = "preview"\n')
+    out = tmp_path / "run"
+    subprocess.run(
+        [str(pendubot_bin), "run", "--config", str(config), "--out", str(out), "--no-plots"],
+        check=True,
+        capture_output=True,
+        stdin=subprocess.DEVNULL,
+    )
+    with open(out / "trace.csv", newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        rows = [[float(v) for v in row] for row in reader]
+    i1, i2, itau = header.index("theta1"), header.index("theta2"), header.index("tau1")
+    s, vrs = started(fmu, "preview", unzipdir=unzipped, integers={"variant": 1})
+    inputs, tau1 = [vrs["theta1"], vrs["theta2"]], [vrs["tau1"]]
+    mismatches = 0
+    for k, r in enumerate(rows):
+        s.setReal(inputs, [r[i1], r[i2]])
+        (tau,) = s.getReal(tau1)
+        mismatches += bits(tau) != bits(r[itau])
+        s.doStep(k * 0.001, 0.001)
+    s.terminate()
+    s.freeInstance()
+    assert len(rows) == 50_000
+    assert mismatches == 0
+
+
 def test_pendubot_run_with_the_fmu_writes_the_same_trace(fmu, pendubot_bin, paper_run, tmp_path):
     out, printed = paper_run
     done = subprocess.run(
