@@ -6,7 +6,7 @@ use common::pendubot;
 
 use std::path::{Path, PathBuf};
 
-fn temp_dir(name: &str) -> PathBuf {
+fn temp_dir(name: &str) -> common::TempPath {
     common::temp_dir("cli", name)
 }
 

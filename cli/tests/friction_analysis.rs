@@ -6,12 +6,11 @@ mod common;
 
 use common::pendubot;
 
-use std::path::PathBuf;
 use std::sync::OnceLock;
 
 use serde_json::Value;
 
-fn temp_dir(name: &str) -> PathBuf {
+fn temp_dir(name: &str) -> common::TempPath {
     let dir = common::temp_dir("friction", name);
     std::fs::create_dir_all(&dir).unwrap();
     dir

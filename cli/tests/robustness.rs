@@ -5,9 +5,7 @@ mod common;
 
 use common::pendubot;
 
-use std::path::PathBuf;
-
-fn temp_dir(name: &str) -> PathBuf {
+fn temp_dir(name: &str) -> common::TempPath {
     common::temp_dir("robustness", name)
 }
 

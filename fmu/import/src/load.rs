@@ -251,11 +251,28 @@ pub fn unpacked_from_library(
     library: &Path,
 ) -> std::io::Result<tempfile::TempDir> {
     let dir = tempfile::tempdir()?;
-    std::fs::write(dir.path().join("modelDescription.xml"), model_description)?;
-    let bin = dir.path().join("binaries/linux64");
-    std::fs::create_dir_all(&bin)?;
-    std::fs::copy(library, bin.join(format!("{model_identifier}.so")))?;
+    write_unpacked(dir.path(), model_description, model_identifier, library)?;
     Ok(dir)
+}
+
+/// [`unpacked_from_library`] into the directory `dir`, made afresh (what was in it
+/// is removed): for a directory that must outlive every handle, such as one test
+/// binary's, which a `TempDir` in a static would leave behind.
+pub fn write_unpacked(
+    dir: &Path,
+    model_description: &str,
+    model_identifier: &str,
+    library: &Path,
+) -> std::io::Result<()> {
+    match std::fs::remove_dir_all(dir) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
+        _ => {}
+    }
+    let bin = dir.join("binaries/linux64");
+    std::fs::create_dir_all(&bin)?;
+    std::fs::write(dir.join("modelDescription.xml"), model_description)?;
+    std::fs::copy(library, bin.join(format!("{model_identifier}.so")))?;
+    Ok(())
 }
 
 #[cfg(test)]

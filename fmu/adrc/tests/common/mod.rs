@@ -9,18 +9,19 @@ use std::sync::{Arc, OnceLock};
 use fmu_export::conformance::{built_library, Subject};
 use fmu_import::Fmu;
 
-/// The unpacked FMU directory (made once per test binary).
+/// The unpacked FMU directory, made once per test binary under cargo's
+/// `CARGO_TARGET_TMPDIR` (afresh at each run, so nothing piles up).
 pub fn fmu_dir() -> &'static PathBuf {
-    static DIR: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
-    &DIR.get_or_init(|| {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
         let so = built_library("PendubotADRC");
         let md = fmu_models::controller::description();
-        let dir =
-            fmu_import::unpacked_from_library(&modeldesc::xml::write(&md), md.model_identifier, &so).unwrap();
-        let path = dir.path().to_owned();
-        (dir, path)
+        let binary = std::env::current_exe().unwrap();
+        let name = binary.file_stem().unwrap().to_string_lossy().into_owned();
+        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("unpacked-{name}"));
+        fmu_import::write_unpacked(&dir, &modeldesc::xml::write(&md), md.model_identifier, &so).unwrap();
+        dir
     })
-    .1
 }
 
 /// The FMU, loaded through its C ABI.

@@ -3,21 +3,25 @@
 
 #![allow(dead_code)]
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
 use fmu_export::conformance::{built_library, Subject};
 use fmu_import::Fmu;
 
-/// The unpacked FMU directory (made once per test binary).
+/// The unpacked FMU directory, made once per test binary under cargo's
+/// `CARGO_TARGET_TMPDIR` (afresh at each run, so nothing piles up).
 pub fn fmu_dir() -> &'static Path {
-    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
         let so = built_library("PendubotPlant");
         let md = fmu_models::plant::description();
-        fmu_import::unpacked_from_library(&modeldesc::xml::write(&md), md.model_identifier, &so).unwrap()
+        let binary = std::env::current_exe().unwrap();
+        let name = binary.file_stem().unwrap().to_string_lossy().into_owned();
+        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("unpacked-{name}"));
+        fmu_import::write_unpacked(&dir, &modeldesc::xml::write(&md), md.model_identifier, &so).unwrap();
+        dir
     })
-    .path()
 }
 
 /// The FMU, loaded through its C ABI.
