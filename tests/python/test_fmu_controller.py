@@ -30,20 +30,27 @@ def unzipped(fmu):
 @pytest.fixture(scope="session")
 def trace(paper_run):
     out, _ = paper_run
-    with open(out / "trace.csv", newline="") as f:
-        reader = csv.reader(f)
-        header = next(reader)
-        return header, [[float(v) for v in row] for row in reader]
+    return read_trace(out / "trace.csv")
 
 
 def test_validate_fmu_reports_nothing(fmu):
     assert validate_fmu(str(fmu)) == []
 
 
-def test_replay_of_the_trace_gives_every_torque_to_the_bit(fmu, unzipped, trace):
-    header, rows = trace
+def read_trace(path):
+    """The header and the rows (as floats) of a trace.csv."""
+    with open(path, newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        return header, [[float(v) for v in row] for row in reader]
+
+
+def replay_mismatches(fmu, unzipped, name, header, rows, integers=None):
+    """The number of samples at which the FMU (at its start values but the Integer
+    parameters `integers`), given the trace's angles, gives another τ1 than the
+    trace's, bit for bit."""
     i1, i2, itau = header.index("theta1"), header.index("theta2"), header.index("tau1")
-    s, vrs = started(fmu, "replay", unzipdir=unzipped)
+    s, vrs = started(fmu, name, unzipdir=unzipped, integers=integers)
     inputs, tau1 = [vrs["theta1"], vrs["theta2"]], [vrs["tau1"]]
     mismatches = 0
     for k, r in enumerate(rows):
@@ -53,8 +60,13 @@ def test_replay_of_the_trace_gives_every_torque_to_the_bit(fmu, unzipped, trace)
         s.doStep(k * 0.001, 0.001)
     s.terminate()
     s.freeInstance()
+    return mismatches
+
+
+def test_replay_of_the_trace_gives_every_torque_to_the_bit(fmu, unzipped, trace):
+    header, rows = trace
     assert len(rows) == 50_000
-    assert mismatches == 0
+    assert replay_mismatches(fmu, unzipped, "replay", header, rows) == 0
 
 
 def test_the_preview_variant_replays_pendubot_run_to_the_bit(fmu, unzipped, pendubot_bin, tmp_path):
@@ -70,23 +82,11 @@ def test_the_preview_variant_replays_pendubot_run_to_the_bit(fmu, unzipped, pend
         capture_output=True,
         stdin=subprocess.DEVNULL,
     )
-    with open(out / "trace.csv", newline="") as f:
-        reader = csv.reader(f)
-        header = next(reader)
-        rows = [[float(v) for v in row] for row in reader]
-    i1, i2, itau = header.index("theta1"), header.index("theta2"), header.index("tau1")
-    s, vrs = started(fmu, "preview", unzipdir=unzipped, integers={"variant": 1})
-    inputs, tau1 = [vrs["theta1"], vrs["theta2"]], [vrs["tau1"]]
-    mismatches = 0
-    for k, r in enumerate(rows):
-        s.setReal(inputs, [r[i1], r[i2]])
-        (tau,) = s.getReal(tau1)
-        mismatches += bits(tau) != bits(r[itau])
-        s.doStep(k * 0.001, 0.001)
-    s.terminate()
-    s.freeInstance()
+    header, rows = read_trace(out / "trace.csv")
     assert len(rows) == 50_000
-    assert mismatches == 0
+    assert replay_mismatches(fmu, unzipped, "preview", header, rows, integers={"variant": 1}) == 0
+    # The paper's controller gives other torques for the same angles.
+    assert replay_mismatches(fmu, unzipped, "paper", header, rows[:5000]) > 0
 
 
 def test_pendubot_run_with_the_fmu_writes_the_same_trace(fmu, pendubot_bin, paper_run, tmp_path):
