@@ -482,15 +482,13 @@ impl Controller {
             });
         }
         if let Some(preview) = self.preview.as_mut() {
-            let mut state = self.state.preview;
             preview.commit(
                 self.state.sample,
-                &mut state,
+                &mut self.state.preview,
                 &pending.corrected,
                 pending.measurement,
                 tau1,
             )?;
-            self.state.preview = state;
             self.state.sample += 1;
             return Ok(pending.sample);
         }

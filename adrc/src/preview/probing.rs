@@ -310,7 +310,7 @@ impl ProbingPreview {
                 let tracker = self.active(self.takeover, &PreviewState { viscous, ..*state })?;
                 next = tracker.translate(self.takeover, &next, probing);
             } else if k < self.takeover {
-                self.progress(b);
+                self.progress(b, self.budget);
             }
         }
         *state = PreviewState {
@@ -321,8 +321,9 @@ impl ProbingPreview {
         Ok(())
     }
 
-    /// One sample's share of the tracker for `b`.
-    fn progress(&mut self, b: f64) {
+    /// Up to `budget` units of work on the tracker for `b` (one sample's share, or
+    /// all that is left).
+    fn progress(&mut self, b: f64, budget: u64) {
         if self.is_built(b) {
             return;
         }
@@ -344,7 +345,7 @@ impl ProbingPreview {
                 }
             }
         }
-        let mut budget = self.budget;
+        let mut budget = budget;
         let (_, job) = self.job.as_mut().expect("a job for b");
         match job.work(&mut budget) {
             Ok(false) => {}
@@ -360,19 +361,11 @@ impl ProbingPreview {
         }
     }
 
-    /// Builds the tracker for `b` now, if it is not built.
+    /// Builds the tracker for `b` now, if it is not built: an unlimited budget
+    /// finishes the job, or ends it with its error.
     pub fn finish(&mut self, b: f64) {
-        while !self.is_built(b) {
-            self.budget_all(b);
-        }
-    }
-
-    /// [`Self::progress`] without a limit.
-    fn budget_all(&mut self, b: f64) {
-        let budget = self.budget;
-        self.budget = u64::MAX;
-        self.progress(b);
-        self.budget = budget;
+        self.progress(b, u64::MAX);
+        debug_assert!(self.is_built(b));
     }
 
     /// Whether `state` at sample `k` is one this tracker can take, building what it

@@ -254,7 +254,7 @@ enum Stage {
 }
 
 /// The stable inversion of module docs, as a job that can be done in pieces
-/// ([`InversionJob::work`]); Newton's method on the passive row for θ1 at the
+/// (in a [`TrackerJob`]); Newton's method on the passive row for θ1 at the
 /// interior samples (the ends stay), each step scaled to move no θ1 by more than
 /// 0.05 rad, then the reference points.
 #[derive(Debug, Clone)]
@@ -335,27 +335,17 @@ impl InversionJob {
 
     /// Runs the job to its end.
     pub fn run(mut self) -> Result<Reference, PreviewError> {
-        let mut unlimited = u64::MAX;
-        self.work(&mut unlimited)?;
+        self.work_within(&mut Budget {
+            left: u64::MAX,
+            used: false,
+        })?;
         Ok(self
             .reference
             .take()
             .expect("a finished inversion has its reference"))
     }
 
-    /// Does at most `budget` units of work (module docs), less what it used; the
-    /// reference when it is finished.
-    pub fn work(&mut self, budget: &mut u64) -> Result<Option<&Reference>, PreviewError> {
-        let mut call = Budget {
-            left: *budget,
-            used: false,
-        };
-        let result = self.work_within(&mut call);
-        *budget = call.left;
-        result?;
-        Ok(self.reference.as_ref().filter(|_| self.stage == Stage::Done))
-    }
-
+    /// Does at most `budget`'s units of work (module docs).
     fn work_within(&mut self, budget: &mut Budget) -> Result<(), PreviewError> {
         let n = self.n;
         let h = self.h;
