@@ -207,4 +207,102 @@ impl Pendubot {
         let x = [std::f64::consts::FRAC_PI_2 + s, -s, 0.0, 0.0];
         (x, self.gravity(x[0], x[1])[0])
     }
+
+    /// Where joint-2 friction takes τ1's grip away (docs/FRICTION.md, "τ1 loses
+    /// joint 2"): at a rest with link 2 upright and joint angle `theta2`, the
+    /// unstable mode s0 = √(gβ5 / (β2 + β3 cos θ2)) (1/s) and the joint-2 viscous
+    /// coefficient b0 = β3 cos θ2 · s0 (N·m·s/rad) at which the tangent of (1)
+    /// cannot be stabilised by any feedback of τ1. At s0, link 2 falling on a still
+    /// link 1 exerts no torque on joint 1 (its inertial torque (β2 + β3 cos θ2) θ̈2
+    /// and its gravity torque gβ5 θ2 cancel); with the viscous b0 that fall is a
+    /// free motion of the Pendubot, θ1 ≡ 0 and θ2 ∝ e^{s0 t}, and τ1 does not
+    /// reach it. The model's own friction plays no part.
+    pub fn uncontrollable_mode(&self, theta2: f64) -> (f64, f64) {
+        let Betas { b2, b3, b5, .. } = self.betas;
+        let c2 = theta2.cos();
+        let s0 = (self.g * b5 / (b2 + b3 * c2)).sqrt();
+        (s0, b3 * c2 * s0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    use nalgebra::{DMatrix, SMatrix};
+
+    fn with_viscous2(b: f64) -> Pendubot {
+        let friction = Friction {
+            viscous: [0.0, b],
+            ..Friction::default()
+        };
+        Pendubot::new(&PhysicalParams::default(), friction)
+    }
+
+    /// σ_min / σ_max of [A − s I, B]: zero when s is an eigenvalue of A that B does
+    /// not reach (the PBH test).
+    fn pbh_residual(a: &Matrix4<f64>, b: &Vector4<f64>, s: f64) -> f64 {
+        let m = SMatrix::<f64, 4, 5>::from_fn(|i, j| {
+            if j < 4 {
+                a[(i, j)] - if i == j { s } else { 0.0 }
+            } else {
+                b[i]
+            }
+        });
+        let sv = DMatrix::from_iterator(4, 5, m.iter().copied()).singular_values();
+        sv.min() / sv.max()
+    }
+
+    #[test]
+    fn at_b0_the_tangent_has_a_mode_that_tau1_does_not_reach() {
+        for s in [0.0, 0.3, std::f64::consts::PI / 5.0] {
+            let (s0, b0) = with_viscous2(0.0).uncontrollable_mode(-s);
+            let plant = with_viscous2(b0);
+            let (x, tau) = plant.upright_rest(s);
+            let (a, b) = plant.jacobian(&x, tau);
+            assert!(pbh_residual(&a, &b, s0) < 1e-10, "s = {s}");
+            // Off b0 the mode moves and τ1 reaches every unstable one.
+            for other in [0.0, 0.5 * b0, 2.0 * b0] {
+                let plant = with_viscous2(other);
+                let (a, b) = plant.jacobian(&x, tau);
+                assert!(pbh_residual(&a, &b, s0) > 1e-4, "s = {s}, b = {other}");
+            }
+        }
+        // At upright: 3.749 1/s and 0.048 N·m·s/rad.
+        let (s0, b0) = with_viscous2(0.0).uncontrollable_mode(0.0);
+        assert!(
+            (s0 - 3.7493).abs() < 1e-4 && (b0 - 0.04798).abs() < 1e-5,
+            "{s0} {b0}"
+        );
+    }
+
+    /// The nonlinear model (1): started on the mode at upright with the holding
+    /// torque, link 2 leaves at e^{s0 t} and link 1 stays (to second order in the
+    /// start); without the viscous b0 the same start moves link 1 too.
+    #[test]
+    fn at_b0_link_2_falls_without_moving_link_1() {
+        let (s0, b0) = with_viscous2(0.0).uncontrollable_mode(0.0);
+        let run = |b: f64| {
+            let plant = with_viscous2(b);
+            let (rest, tau) = plant.upright_rest(0.0);
+            let eps = 1e-6;
+            let mut x = [rest[0], eps, 0.0, s0 * eps];
+            let h = 1e-4;
+            for _ in 0..10_000 {
+                let add =
+                    |a: &State, d: &State, k: f64| -> State { std::array::from_fn(|i| a[i] + k * d[i]) };
+                let k1 = plant.derivative(&x, tau, 0.0);
+                let k2 = plant.derivative(&add(&x, &k1, h / 2.0), tau, 0.0);
+                let k3 = plant.derivative(&add(&x, &k2, h / 2.0), tau, 0.0);
+                let k4 = plant.derivative(&add(&x, &k3, h), tau, 0.0);
+                x = std::array::from_fn(|i| x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+            }
+            (x[0] - rest[0], x[1] / (eps * s0.exp()))
+        };
+        let (link1, growth) = run(b0);
+        assert!((growth - 1.0).abs() < 1e-3, "θ2 / (ε e^(s0 t)) = {growth}");
+        assert!(link1.abs() < 1e-9, "θ1 moved by {link1}");
+        let (link1, _) = run(0.0);
+        assert!(link1.abs() > 1e-6, "without friction θ1 moved by {link1} only");
+    }
 }

@@ -447,6 +447,15 @@ pub fn main(args: &FrictionArgs) -> anyhow::Result<()> {
             })
         })
         .collect();
+    let controllability = crate::friction_controllability::analyse(
+        &crate::friction_controllability::Setting {
+            params: config.plant.params,
+            coulomb_velocity: analysis.coulomb_velocity,
+            sample_time: config.controller.sample_time,
+        },
+        &TILTS,
+        &coulomb,
+    )?;
     let preview = json!({
         "viscous2": preview_rows(&config, "viscous2", &viscous),
         "coulomb2": preview_rows(&config, "coulomb2", &coulomb),
@@ -466,6 +475,7 @@ pub fn main(args: &FrictionArgs) -> anyhow::Result<()> {
         "disturbance_onset": onset,
         "tracking_floor": floor,
         "along_run": along,
+        "controllability": controllability,
         "preview": preview,
     });
 
@@ -585,6 +595,7 @@ fn print_tables(r: &Value) {
         );
     }
     print_floor(r);
+    crate::friction_controllability::print(&r["controllability"]);
     print_preview(r);
 }
 

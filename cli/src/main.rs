@@ -4,6 +4,7 @@
 
 mod config;
 mod friction_analysis;
+mod friction_controllability;
 mod link;
 mod output;
 mod plots;

@@ -256,3 +256,94 @@ fn preview_with_the_friction_known_passes_every_viscous_row() {
         assert!(reason.contains("stable inversion did not converge"), "{row}");
     }
 }
+
+/// At b0 = β3 cos θ2 · s0, s0 = √(gβ5/(β2 + β3 cos θ2)), the tangent has the
+/// unstable mode s0, and τ1 does not reach it (the PBH test); without friction it
+/// does. docs/FRICTION.md, "τ1 loses joint 2".
+#[test]
+fn at_b0_no_feedback_of_tau1_reaches_the_falling_link_2() {
+    let r = &analysis()["controllability"];
+    let (m2, l1, lc2, i2, g) = (0.141, 0.33, 0.275, 0.0036, 9.81);
+    let (b2, b3, b5) = (m2 * lc2 * lc2 + i2, m2 * l1 * lc2, m2 * lc2);
+    let rests = r["rest_configurations"].as_array().unwrap();
+    assert_eq!(rests.len(), 4);
+    let mut previous = f64::INFINITY;
+    for row in rests {
+        let c2 = f(&row["theta_delta1"]).cos();
+        let s0 = (g * b5 / (b2 + b3 * c2)).sqrt();
+        assert!((f(&row["unstable_mode"]) - s0).abs() < 1e-12, "{row}");
+        assert!((f(&row["viscous"]) - b3 * c2 * s0).abs() < 1e-12, "{row}");
+        assert!(f(&row["eigenvalue_distance"]) < 1e-6, "{row}");
+        assert!(f(&row["pbh_residual"]) < 1e-9, "{row}");
+        assert!(f(&row["pbh_residual_without_friction"]) > 1e-4, "{row}");
+        // The tilted rests lose τ1 at smaller coefficients.
+        assert!(f(&row["viscous"]) < previous, "{row}");
+        previous = f(&row["viscous"]);
+    }
+    // Every non-zero Coulomb value of the suite has a slope at rest above b0, and
+    // passes through it at a rate of a few v (v = 0.01 rad/s).
+    let rates = r["coulomb_rate"].as_array().unwrap();
+    assert_eq!(rates.len(), 20);
+    for w in rates.windows(2) {
+        assert!(f(&w[1]["rate"]) > f(&w[0]["rate"]));
+    }
+    assert!((0.01..0.02).contains(&f(&rates[0]["rate"])), "{}", rates[0]);
+    assert!((0.03..0.04).contains(&f(&rates[19]["rate"])), "{}", rates[19]);
+}
+
+/// A gain for the free joint (b = 0) and gains for the stuck one (the Coulomb
+/// slopes at rest) have θ̇1 entries of opposite signs; each is stable on one side of
+/// b0 only, up to where its joint-2 port H(jω) crosses the negative real axis at
+/// −1/b, and −1/b0 lies between. The free gain's stick–slip cycle on the nonlinear
+/// plant has the describing function's amplitude and grows with c; the stuck gains
+/// fall. (The stable ranges are those of the sampled loop at 1 ms, the port the
+/// continuous loop's: they agree to 0.2 %.)
+#[test]
+fn no_fixed_gain_is_stable_on_both_sides_of_b0() {
+    let r = &analysis()["controllability"];
+    let b0 = -1.0 / f(&r["port_at_b0"]);
+    assert!((b0 - 0.04798).abs() < 1e-5, "{b0}");
+    let families = r["gain_families"].as_array().unwrap();
+    assert_eq!(families.len(), 3);
+    for row in families {
+        let k = row["gain"].as_array().unwrap();
+        assert!(f(&row["mode_distance_at_b0"]) < 1e-6, "{row}");
+        let crossings = row["port_crossings"].as_array().unwrap();
+        assert_eq!(crossings.len(), 1, "{row}");
+        let boundary = -1.0 / f(&crossings[0]["port"]);
+        let free = f(&row["design_viscous"]) == 0.0;
+        if free {
+            assert!(f(&k[2]) < 0.0, "{row}");
+            assert!(row["stable_from"].is_null(), "{row}");
+            let to = f(&row["stable_to"]);
+            assert!(to < b0, "{row}");
+            assert!((boundary / to - 1.0).abs() < 2e-3, "{row}");
+            let cycles = row["limit_cycles"].as_array().unwrap();
+            let h = f(&crossings[0]["port"]).abs();
+            for cycle in cycles {
+                let c = f(&cycle["coulomb"]);
+                let predicted = 4.0 * c * h / std::f64::consts::PI;
+                let rate = f(&cycle["max_abs_rate2"]);
+                assert!(
+                    (rate / predicted - 1.0).abs() < 0.25,
+                    "{cycle}: predicted {predicted}"
+                );
+            }
+            let ratio = f(&cycles[1]["max_abs_flat_error"]) / f(&cycles[0]["max_abs_flat_error"]);
+            let c_ratio = f(&cycles[1]["coulomb"]) / f(&cycles[0]["coulomb"]);
+            assert!((ratio / c_ratio - 1.0).abs() < 0.1, "{ratio} against {c_ratio}");
+            // Already the smallest Coulomb value leaves more than the suite's
+            // 0.05 rad of the last 5 s.
+            assert!(f(&cycles[0]["max_abs_flat_error"]) > 0.05, "{}", cycles[0]);
+        } else {
+            assert!(f(&k[2]) > 0.0, "{row}");
+            assert!(row["stable_to"].is_null(), "{row}");
+            let from = f(&row["stable_from"]);
+            assert!(from > b0, "{row}");
+            assert!((boundary / from - 1.0).abs() < 2e-3, "{row}");
+            for cycle in row["limit_cycles"].as_array().unwrap() {
+                assert!(cycle["max_abs_rate2"].is_null(), "{cycle}");
+            }
+        }
+    }
+}
