@@ -22,6 +22,7 @@ use adrc::preview::{PreviewLqr, PreviewTuning, Tracking};
 use lockstep::ExperimentConfig;
 use rayon::prelude::*;
 
+use crate::friction_controllability::{tangent_at, Setting};
 use crate::robustness::{self, MODEL_ROWS};
 
 /// `pendubot friction-analysis`.
@@ -54,10 +55,9 @@ const VISCOUS_SEARCH_MAX: f64 = 1.0;
 /// The analysis of one configuration.
 struct Analysis {
     controller: LinearRealisation,
-    /// The plant's physical parameters.
-    params: adrc::PhysicalParams,
-    /// The Coulomb smoothing rate of the plant (rad/s).
-    coulomb_velocity: f64,
+    /// The plant's parameters, Coulomb smoothing and sample time (shared with the
+    /// controllability analysis).
+    setting: Setting,
     /// c_f1 of (6).
     flat_theta1: f64,
     /// gβ5/β2 of (12).
@@ -68,22 +68,13 @@ struct Analysis {
 
 impl Analysis {
     fn plant(&self, viscous2: f64) -> Pendubot {
-        Pendubot::new(
-            &self.params,
-            Friction {
-                viscous: [0.0, viscous2],
-                coulomb: [0.0; 2],
-                coulomb_velocity: self.coulomb_velocity,
-            },
-        )
+        self.setting.plant(viscous2)
     }
 
     /// The tangent linearisation at the rest configuration `s` with joint-2
     /// viscous friction `viscous2`, as (A, b) for x = [θ1, θ2, θ̇1, θ̇2].
     fn tangent(&self, viscous2: f64, s: f64) -> (DMatrix<f64>, DMatrix<f64>) {
-        let plant = self.plant(viscous2);
-        let (x, tau) = plant.upright_rest(s);
-        tangent_at(&plant, &x, tau)
+        self.setting.tangent(viscous2, s)
     }
 
     /// max Re λ of the closed loop at `s`.
@@ -167,16 +158,6 @@ impl Analysis {
         let row = RowVector4::new(self.flat_theta1, 1.0, 0.0, 0.0);
         ((row * a * a * b)[0], (row * a * a * a * b)[0])
     }
-}
-
-/// `plant`'s tangent linearisation at `x` and `tau1`, as (A, b) for
-/// x = [θ1, θ2, θ̇1, θ̇2].
-fn tangent_at(plant: &Pendubot, x: &plant::State, tau1: f64) -> (DMatrix<f64>, DMatrix<f64>) {
-    let (a, b) = plant.jacobian(x, tau1);
-    (
-        DMatrix::from_iterator(4, 4, a.iter().copied()),
-        DMatrix::from_iterator(4, 1, b.iter().copied()),
-    )
 }
 
 /// max Re λ of `controller` closed around `plant` linearised at `x`, `tau1`.
@@ -368,8 +349,11 @@ pub fn main(args: &FrictionArgs) -> anyhow::Result<()> {
     let lin = controller.linearization();
     let analysis = Analysis {
         controller: controller.linear_realisation(),
-        params: config.plant.params,
-        coulomb_velocity: config.plant.friction.coulomb_velocity,
+        setting: Setting {
+            params: config.plant.params,
+            coulomb_velocity: config.plant.friction.coulomb_velocity,
+            sample_time: config.controller.sample_time,
+        },
         flat_theta1: lin.flat_theta1_coefficient(),
         flat_ddot: lin.flat_ddot_coefficient(),
         eso_input_gain: 1.0 / lin.gamma,
@@ -390,7 +374,7 @@ pub fn main(args: &FrictionArgs) -> anyhow::Result<()> {
     let coulomb_rows: Vec<Value> = coulomb
         .iter()
         .map(|&c| {
-            let slope = c / analysis.coulomb_velocity;
+            let slope = c / analysis.setting.coulomb_velocity;
             json!({"coulomb": c, "slope": slope, "max_re": analysis.abscissa(slope, 0.0)})
         })
         .collect();
@@ -399,7 +383,7 @@ pub fn main(args: &FrictionArgs) -> anyhow::Result<()> {
     let mut zero_cases = vec![0.0, viscous[2]];
     zero_cases.extend(critical_upright);
     zero_cases.push(*viscous.last().expect("a grid"));
-    zero_cases.push(coulomb[1] / analysis.coulomb_velocity);
+    zero_cases.push(coulomb[1] / analysis.setting.coulomb_velocity);
     let zeros: Vec<Value> = zero_cases
         .iter()
         .map(|&v| {
@@ -447,15 +431,7 @@ pub fn main(args: &FrictionArgs) -> anyhow::Result<()> {
             })
         })
         .collect();
-    let controllability = crate::friction_controllability::analyse(
-        &crate::friction_controllability::Setting {
-            params: config.plant.params,
-            coulomb_velocity: analysis.coulomb_velocity,
-            sample_time: config.controller.sample_time,
-        },
-        &TILTS,
-        &coulomb,
-    )?;
+    let controllability = crate::friction_controllability::analyse(&analysis.setting, &TILTS, &coulomb)?;
     let preview = json!({
         "viscous2": preview_rows(&config, "viscous2", &viscous),
         "coulomb2": preview_rows(&config, "coulomb2", &coulomb),
@@ -463,7 +439,7 @@ pub fn main(args: &FrictionArgs) -> anyhow::Result<()> {
     let result = json!({
         "viscous_grid": viscous,
         "rest_configurations": rests,
-        "coulomb_velocity": analysis.coulomb_velocity,
+        "coulomb_velocity": analysis.setting.coulomb_velocity,
         "coulomb": coulomb_rows,
         "locked": {
             "max_re": analysis.abscissa_locked(0.0),

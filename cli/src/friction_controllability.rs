@@ -48,6 +48,16 @@ const FAMILY_Q: [f64; 4] = [1.0, 1.0, 0.01, 0.01];
 const LIMIT_CYCLE_RUN: f64 = 30.0;
 const LIMIT_CYCLE_WINDOW: f64 = 10.0;
 
+/// `plant`'s tangent linearisation at `x` and `tau1`, as (A, b) for
+/// x = [θ1, θ2, θ̇1, θ̇2].
+pub fn tangent_at(plant: &Pendubot, x: &plant::State, tau1: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+    let (a, b) = plant.jacobian(x, tau1);
+    (
+        DMatrix::from_iterator(4, 4, a.iter().copied()),
+        DMatrix::from_iterator(4, 1, b.iter().copied()),
+    )
+}
+
 /// What the analysis needs of the plant.
 pub struct Setting {
     /// The plant's physical parameters.
@@ -59,7 +69,8 @@ pub struct Setting {
 }
 
 impl Setting {
-    fn plant(&self, viscous2: f64) -> Pendubot {
+    /// The plant with joint-2 viscous friction `viscous2` and no Coulomb friction.
+    pub fn plant(&self, viscous2: f64) -> Pendubot {
         Pendubot::new(
             &self.params,
             Friction {
@@ -71,14 +82,10 @@ impl Setting {
     }
 
     /// (A, B) of the tangent at the rest θ_δ1 = `s` with joint-2 viscous friction.
-    fn tangent(&self, viscous2: f64, s: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+    pub fn tangent(&self, viscous2: f64, s: f64) -> (DMatrix<f64>, DMatrix<f64>) {
         let plant = self.plant(viscous2);
         let (x, tau) = plant.upright_rest(s);
-        let (a, b) = plant.jacobian(&x, tau);
-        (
-            DMatrix::from_iterator(4, 4, a.iter().copied()),
-            DMatrix::from_iterator(4, 1, b.iter().copied()),
-        )
+        tangent_at(&plant, &x, tau)
     }
 
     /// s0 and b0 of the module docs at the rest θ_δ1 = `s` (θ2 = −s).
