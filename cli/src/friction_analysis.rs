@@ -18,7 +18,7 @@ use plant::{Friction, Pendubot};
 use plotters::prelude::*;
 use serde_json::{json, Value};
 
-use adrc::preview::{PreviewLqr, PreviewTuning, Tracking};
+use adrc::preview::{PreviewLqr, PreviewTuning, TrackerSpec, Tracking};
 use lockstep::ExperimentConfig;
 use rayon::prelude::*;
 
@@ -283,15 +283,15 @@ fn preview_run(config: &ExperimentConfig, plant_friction: Friction, told: Fricti
     c.plant.friction = plant_friction;
     robustness::evaluate_link(&c, || {
         let cc = &c.controller;
-        PreviewLqr::new(
-            &cc.model,
-            told,
-            &c.schedule(),
-            cc.sample_time,
-            c.experiment.duration,
-            cc.torque_limit,
-            &PreviewTuning::default(),
-        )
+        PreviewLqr::new(&TrackerSpec {
+            model: &cc.model,
+            friction: told,
+            schedule: &c.schedule(),
+            sample_time: cc.sample_time,
+            horizon: c.experiment.duration,
+            torque_limit: cc.torque_limit,
+            tuning: &PreviewTuning::default(),
+        })
         .map(|p| Box::new(Tracking::new(p)) as Box<dyn lockstep::ControllerLink + Send>)
         .map_err(|e| e.to_string())
     })

@@ -20,7 +20,7 @@ pub use identify::{Probe, ViscousEstimator, WindowSums};
 pub use probing::{PreviewState, ProbingPreview};
 pub use tracker::{
     stable_inversion, Estimate, InversionJob, PreviewError, PreviewLqr, PreviewTuning, Reference, TrackerJob,
-    Tracking,
+    TrackerSpec, Tracking,
 };
 
 /// The paper's model and schedule, for the tests of the preview modules.

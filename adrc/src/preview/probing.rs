@@ -29,7 +29,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::identify::{Probe, ViscousEstimator, WindowSums};
-use super::tracker::{cost, last_sample, Estimate, PreviewError, PreviewLqr, PreviewTuning, TrackerJob};
+use super::tracker::{
+    cost, last_sample, Estimate, PreviewError, PreviewLqr, PreviewTuning, TrackerJob, TrackerSpec,
+};
 use crate::finite::all_finite;
 use crate::model::Friction;
 use crate::{sample_instant, Measurement, PhysicalParams, Sample, Schedule, StepError};
@@ -132,15 +134,15 @@ impl ProbingPreview {
         // refused before anything is allocated for it.
         let horizon = Self::check(&schedule, sample_time)?;
         let probe = Probe::default();
-        let probing = PreviewLqr::new(
+        let probing = PreviewLqr::new(&TrackerSpec {
             model,
-            Friction::default(),
-            &probe.schedule(schedule.initial),
+            friction: Friction::default(),
+            schedule: &probe.schedule(schedule.initial),
             sample_time,
-            probe.decision + 0.5,
+            horizon: probe.decision + 0.5,
             torque_limit,
-            &PreviewTuning::heavy(),
-        )?;
+            tuning: &PreviewTuning::heavy(),
+        })?;
         let frictionless =
             Self::tracker_job(model, &schedule, sample_time, horizon, torque_limit, 0.0)?.run()?;
         let decision = sample_at(probe.decision, sample_time);
@@ -193,15 +195,15 @@ impl ProbingPreview {
             viscous: [0.0, b],
             ..Friction::default()
         };
-        TrackerJob::new(
+        TrackerJob::new(&TrackerSpec {
             model,
             friction,
             schedule,
             sample_time,
             horizon,
             torque_limit,
-            &PreviewTuning::light().towards(&PreviewTuning::heavy(), s),
-        )
+            tuning: &PreviewTuning::light().towards(&PreviewTuning::heavy(), s),
+        })
     }
 
     /// The sample after which b̂ is taken.

@@ -51,7 +51,7 @@
 //! matched, and only the inversion can take it into account.
 //!
 //! The model is the controller's (`[controller.model]`), never the plant's; the only
-//! knowledge of friction is the one it is given ([`PreviewLqr::new`]'s `friction`).
+//! knowledge of friction is the one it is given ([`TrackerSpec::friction`]).
 //!
 //! # Work in pieces
 //!
@@ -620,30 +620,32 @@ pub struct PreviewLqr {
 /// and the joint-1 torque disturbance.
 pub type Estimate = [f64; 5];
 
+/// What a preview tracker is built for: the controller's model, the joint
+/// friction it is told (`Friction::default()`: none), the schedule, its horizon
+/// [0, `horizon`] s at `sample_time`, the command limit and the weights.
+#[derive(Debug, Clone, Copy)]
+pub struct TrackerSpec<'a> {
+    /// The controller's model (`[controller.model]`), never the plant's.
+    pub model: &'a PhysicalParams,
+    /// The joint friction the tracker is told.
+    pub friction: Friction,
+    /// The flat output's schedule, at rest at both ends of the horizon.
+    pub schedule: &'a Schedule,
+    /// The sample time (s).
+    pub sample_time: f64,
+    /// The end of the reference (s); after it the tracker holds its last point.
+    pub horizon: f64,
+    /// The limit of the command τ1 (N·m); `None`: no limit.
+    pub torque_limit: Option<f64>,
+    /// The weights of the TV-LQR and of its estimator.
+    pub tuning: &'a PreviewTuning,
+}
+
 impl PreviewLqr {
-    /// The tracker for the controller's model `model`, told the joint friction
-    /// `friction` (`Friction::default()`: none), for `schedule` over [0, `horizon`] s
-    /// at `sample_time`, with the command limit `torque_limit`. After the horizon it
-    /// holds the last reference point and gain.
-    pub fn new(
-        model: &PhysicalParams,
-        friction: Friction,
-        schedule: &Schedule,
-        sample_time: f64,
-        horizon: f64,
-        torque_limit: Option<f64>,
-        tuning: &PreviewTuning,
-    ) -> Result<Self, PreviewError> {
-        TrackerJob::new(
-            model,
-            friction,
-            schedule,
-            sample_time,
-            horizon,
-            torque_limit,
-            tuning,
-        )?
-        .run()
+    /// The tracker of `spec`. After the horizon it holds the last reference point
+    /// and gain.
+    pub fn new(spec: &TrackerSpec) -> Result<Self, PreviewError> {
+        TrackerJob::new(spec)?.run()
     }
 
     /// The reference the tracker follows.
@@ -742,16 +744,17 @@ pub struct TrackerJob {
 }
 
 impl TrackerJob {
-    /// The job of [`PreviewLqr::new`] with the same arguments.
-    pub fn new(
-        model: &PhysicalParams,
-        friction: Friction,
-        schedule: &Schedule,
-        sample_time: f64,
-        horizon: f64,
-        torque_limit: Option<f64>,
-        tuning: &PreviewTuning,
-    ) -> Result<Self, PreviewError> {
+    /// The job of [`PreviewLqr::new`] for the same `spec`.
+    pub fn new(spec: &TrackerSpec) -> Result<Self, PreviewError> {
+        let TrackerSpec {
+            model,
+            friction,
+            schedule,
+            sample_time,
+            horizon,
+            torque_limit,
+            tuning,
+        } = *spec;
         let lin = crate::Linearization::new(model)?;
         let inversion = InversionJob::new(model, friction, schedule, sample_time, horizon)?;
         let c_f1 = lin.flat_theta1_coefficient();
@@ -1039,27 +1042,21 @@ mod tests {
     #[test]
     fn bad_input_is_refused() {
         let (params, schedule) = paper();
-        let mut p = PreviewLqr::new(
-            &params,
-            Friction::default(),
-            &schedule,
-            1e-3,
-            5.0,
-            Some(5.5),
-            &PreviewTuning::default(),
-        );
+        let tuning = PreviewTuning::default();
+        let spec = |horizon| TrackerSpec {
+            model: &params,
+            friction: Friction::default(),
+            schedule: &schedule,
+            sample_time: 1e-3,
+            horizon,
+            torque_limit: Some(5.5),
+            tuning: &tuning,
+        };
+        let mut p = PreviewLqr::new(&spec(5.0));
         let Err(PreviewError::NotAtRest(_)) = p else {
             panic!("5 s is inside the first move");
         };
-        p = PreviewLqr::new(
-            &params,
-            Friction::default(),
-            &schedule,
-            1e-3,
-            3.0,
-            Some(5.5),
-            &PreviewTuning::default(),
-        );
+        p = PreviewLqr::new(&spec(3.0));
         let mut p = Tracking::new(p.unwrap());
         let upright = Measurement {
             theta1: FRAC_PI_2,
@@ -1087,8 +1084,17 @@ mod tests {
             ..Friction::default()
         };
         let tuning = PreviewTuning::default();
-        let whole = PreviewLqr::new(&params, friction, &schedule, 1e-3, 8.0, Some(5.5), &tuning).unwrap();
-        let mut job = TrackerJob::new(&params, friction, &schedule, 1e-3, 8.0, Some(5.5), &tuning).unwrap();
+        let spec = TrackerSpec {
+            model: &params,
+            friction,
+            schedule: &schedule,
+            sample_time: 1e-3,
+            horizon: 8.0,
+            torque_limit: Some(5.5),
+            tuning: &tuning,
+        };
+        let whole = PreviewLqr::new(&spec).unwrap();
+        let mut job = TrackerJob::new(&spec).unwrap();
         let mut pieces = 0;
         loop {
             pieces += 1;
