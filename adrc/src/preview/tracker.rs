@@ -746,25 +746,23 @@ pub struct TrackerJob {
 impl TrackerJob {
     /// The job of [`PreviewLqr::new`] for the same `spec`.
     pub fn new(spec: &TrackerSpec) -> Result<Self, PreviewError> {
-        let TrackerSpec {
-            model,
-            friction,
-            schedule,
-            sample_time,
-            horizon,
-            torque_limit,
-            tuning,
-        } = *spec;
+        let (model, tuning) = (spec.model, spec.tuning);
         let lin = crate::Linearization::new(model)?;
-        let inversion = InversionJob::new(model, friction, schedule, sample_time, horizon)?;
+        let inversion = InversionJob::new(
+            model,
+            spec.friction,
+            spec.schedule,
+            spec.sample_time,
+            spec.horizon,
+        )?;
         let c_f1 = lin.flat_theta1_coefficient();
         let c_f = RowVector4::new(c_f1, 1.0, 0.0, 0.0);
         let q = Matrix4::from_diagonal(&Vector4::from(tuning.q)) + c_f.transpose() * c_f * tuning.q_flat;
         Ok(Self {
-            tangent: Pendubot::new(model, friction),
+            tangent: Pendubot::new(model, spec.friction),
             c_f1,
-            sample_time,
-            torque_limit,
+            sample_time: spec.sample_time,
+            torque_limit: spec.torque_limit,
             tuning: *tuning,
             q,
             holds: Vec::new(),
