@@ -1,6 +1,7 @@
 """Helpers of the FMU tests: where the FMUs are, an FMPy logger that keeps the
 messages, and the paper's Pendubot (model (1), RK4) written in Python."""
 
+import atexit
 import math
 import os
 import shutil
@@ -23,6 +24,12 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 TS = 0.001
+
+# The folders `slave` unpacked an FMU into itself (no `unzipdir` given): FMPy's
+# `extract` makes a temporary folder that nothing removes, so they are removed
+# when the test process ends.
+_unpacked_by_slave: list[str] = []
+atexit.register(lambda: [shutil.rmtree(d, ignore_errors=True) for d in _unpacked_by_slave])
 
 
 def target_dir() -> Path:
@@ -79,7 +86,9 @@ def slave(path: Path, name: str = "instance", guid: str | None = None, unzipdir=
     """An FMU2Slave of the FMU at `path` (not yet instantiated), its model
     description, and a value-reference lookup by name."""
     md = read_model_description(str(path))
-    unzipdir = unzipdir or extract(str(path))
+    if unzipdir is None:
+        unzipdir = extract(str(path))
+        _unpacked_by_slave.append(unzipdir)
     s = FMU2Slave(
         guid=guid or md.guid,
         unzipDirectory=unzipdir,

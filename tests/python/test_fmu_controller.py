@@ -150,15 +150,17 @@ def test_simulate_fmu_with_the_default_experiment_runs_to_the_end(fmu):
     assert np.max(np.abs(result["flat_reference"])) > 0.1
 
 
-def test_simulate_fmu_start_values_and_output_interval_reach_the_fmu(fmu):
+def test_simulate_fmu_start_values_and_output_interval_reach_the_fmu(fmu, unzipped):
     free = simulate_fmu(str(fmu), stop_time=30.0, output_interval=0.008)
     assert np.allclose(np.diff(free["time"]), 0.008)
     assert np.max(np.abs(free["tau1"])) > 0.5  # open loop: the torque grows
     limited = simulate_fmu(str(fmu), stop_time=30.0, output_interval=0.008,
                            start_values={"torque_limit": 0.5, "external_reference": False})
     assert np.max(np.abs(limited["tau1"])) == 0.5
+    # From the unpacked folder: FMPy removes a folder it unpacked itself only when
+    # the simulation returns, and this one raises.
     with pytest.raises(FMICallException):
-        simulate_fmu(str(fmu), stop_time=1.0, output_interval=0.0015)  # not a multiple of 1 ms
+        simulate_fmu(unzipped, stop_time=1.0, output_interval=0.0015)  # not a multiple of 1 ms
 
 
 def _replay(s, vrs, rows, ks):
