@@ -135,12 +135,24 @@ impl Server {
         Server { child, stdout: rx }
     }
 
-    /// SIGTERM, then the exit status and the remaining stdout.
+    /// SIGTERM, then the exit status and the remaining stdout: every line up to the
+    /// end of the pipe. (The reader thread may still be passing on the last lines
+    /// when the process has exited; taking only what has arrived lost the server's
+    /// last line now and then.)
     pub fn terminate(mut self) -> (std::process::ExitStatus, Vec<String>) {
         signal(self.child.id(), "TERM");
         let status =
             wait_timeout(&mut self.child, Duration::from_secs(20)).expect("server did not stop on SIGTERM");
-        let rest = self.stdout.try_iter().collect();
+        let deadline = std::time::Instant::now() + Duration::from_secs(10);
+        let mut rest = Vec::new();
+        // Until the reader thread ends at the end of the pipe (disconnected), or
+        // the deadline.
+        while let Ok(line) = self
+            .stdout
+            .recv_timeout(deadline.saturating_duration_since(std::time::Instant::now()))
+        {
+            rest.push(line);
+        }
         (status, rest)
     }
 
