@@ -29,6 +29,7 @@
 //! M12 > β2) and positive to balance the stuck one (M11 s² + k3 s + k1 − G11):
 //! no single gain does both.
 
+use adrc::discrete::zero_order_hold;
 use adrc::stability::spectral_radius;
 use nalgebra::{Complex, DMatrix, DVector};
 use plant::{Friction, Pendubot};
@@ -118,15 +119,7 @@ impl Setting {
     /// The zero-order hold of the tangent at upright with `viscous2`.
     fn sampled(&self, viscous2: f64) -> (DMatrix<f64>, DMatrix<f64>) {
         let (a, b) = self.tangent(viscous2, 0.0);
-        let h = self.sample_time;
-        let mut block = DMatrix::zeros(5, 5);
-        block.view_mut((0, 0), (4, 4)).copy_from(&(a * h));
-        block.view_mut((0, 4), (4, 1)).copy_from(&(b * h));
-        let e = block.exp();
-        (
-            e.view((0, 0), (4, 4)).into_owned(),
-            e.view((0, 4), (4, 1)).into_owned(),
-        )
+        zero_order_hold(&a, &b, self.sample_time).expect("the tangent of a Pendubot has a zero-order hold")
     }
 
     /// The sampled LQR gain (FAMILY_Q, R = 1) for the plant at upright with
