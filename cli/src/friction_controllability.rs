@@ -89,6 +89,12 @@ impl Setting {
         tangent_at(&plant, &x, tau)
     }
 
+    /// c_f1 = (β2 + β3)/β2 of the flat output (6).
+    fn flat_theta1(&self) -> f64 {
+        let b = self.params.betas();
+        (b.b2 + b.b3) / b.b2
+    }
+
     /// s0 and b0 of the module docs at the rest θ_δ1 = `s` (θ2 = −s).
     pub fn uncontrollable_mode(&self, s: f64) -> (f64, f64) {
         self.plant(0.0).uncontrollable_mode(-s)
@@ -109,11 +115,7 @@ impl Setting {
     /// The distance from s0 to the nearest eigenvalue of the tangent.
     fn eigenvalue_distance(&self, viscous2: f64, s: f64, s0: f64) -> f64 {
         let (a, _) = self.tangent(viscous2, s);
-        adrc::stability::eigenvalues(&a)
-            .unwrap_or_default()
-            .iter()
-            .map(|z| (z - Complex::new(s0, 0.0)).norm())
-            .fold(f64::INFINITY, f64::min)
+        distance_to_eigenvalues(&a, s0)
     }
 
     /// The zero-order hold of the tangent at upright with `viscous2`.
@@ -136,11 +138,7 @@ impl Setting {
     /// at upright with `viscous2` under u = −K x: zero at b0 for every K.
     fn closed_loop_mode_distance(&self, k: &DMatrix<f64>, viscous2: f64, mode: f64) -> f64 {
         let (a, b) = self.tangent(viscous2, 0.0);
-        adrc::stability::eigenvalues(&(a - b * k))
-            .unwrap_or_default()
-            .iter()
-            .map(|z| (z - Complex::new(mode, 0.0)).norm())
-            .fold(f64::INFINITY, f64::min)
+        distance_to_eigenvalues(&(a - b * k), mode)
     }
 
     /// The joint-2 port of the loop under u = −K x at upright without friction:
@@ -217,8 +215,7 @@ impl Setting {
         let (rest, tau) = self.plant(0.0).upright_rest(0.0);
         let mut p = plant::Plant::new(config).ok()?;
         p.set_state([rest[0], 0.01, 0.0, 0.0]);
-        let betas = self.params.betas();
-        let flat_theta1 = (betas.b2 + betas.b3) / betas.b2;
+        let flat_theta1 = self.flat_theta1();
         let h = self.sample_time;
         let samples = (LIMIT_CYCLE_RUN / h).round() as usize;
         let window = samples - (LIMIT_CYCLE_WINDOW / h).round() as usize;
@@ -294,12 +291,20 @@ impl Setting {
     }
 }
 
+/// The distance from the real `mode` to the nearest eigenvalue of `m`.
+fn distance_to_eigenvalues(m: &DMatrix<f64>, mode: f64) -> f64 {
+    adrc::stability::eigenvalues(m)
+        .unwrap_or_default()
+        .iter()
+        .map(|z| (z - Complex::new(mode, 0.0)).norm())
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// The analysis as JSON (key `controllability` of `pendubot friction-analysis
 /// --json`): the uncontrollable mode at each rest configuration, the rate at which
 /// each Coulomb value's slope passes through b0 at upright, and the gain families.
 pub fn analyse(setting: &Setting, tilts: &[f64], coulomb: &[f64]) -> anyhow::Result<Value> {
-    let betas = setting.params.betas();
-    let flat_theta1 = (betas.b2 + betas.b3) / betas.b2;
+    let flat_theta1 = setting.flat_theta1();
     let rests: Vec<Value> = tilts
         .iter()
         .map(|&s| {
