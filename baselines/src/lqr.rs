@@ -230,13 +230,7 @@ impl Lqr {
 
 impl ControllerLink for Lqr {
     fn exchange(&mut self, k: u64, _t: f64, measurement: Measurement) -> Result<Sample, LinkError> {
-        if k != self.sample {
-            return Err(format!(
-                "sample {k} out of sequence: the lqr controller is at {}",
-                self.sample
-            )
-            .into());
-        }
+        lockstep::check_sequence(k, self.sample, "the lqr controller")?;
         self.step(measurement)
     }
 }

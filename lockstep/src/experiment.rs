@@ -166,19 +166,24 @@ pub trait ControllerLink {
     }
 }
 
+/// The error of a link asked for sample `k` while `who` is at sample `at`, or
+/// nothing when `k` is the sample it is at: every link serves the samples in
+/// order.
+pub fn check_sequence(k: u64, at: u64, who: &str) -> Result<(), LinkError> {
+    if k == at {
+        Ok(())
+    } else {
+        Err(format!("sample {k} out of sequence: {who} is at {at}").into())
+    }
+}
+
 /// The controller in this process.
 #[derive(Debug, Clone)]
 pub struct InProcess(pub Controller);
 
 impl ControllerLink for InProcess {
     fn exchange(&mut self, k: u64, _t: f64, measurement: Measurement) -> Result<Sample, LinkError> {
-        if k != self.0.sample_index() {
-            return Err(format!(
-                "sample {k} out of sequence: the controller is at {}",
-                self.0.sample_index()
-            )
-            .into());
-        }
+        check_sequence(k, self.0.sample_index(), "the controller")?;
         Ok(self.0.step(measurement)?)
     }
 }
@@ -187,13 +192,7 @@ impl ControllerLink for InProcess {
 /// (`adrc::preview::Tracking`; `pendubot friction-analysis` runs it).
 impl ControllerLink for adrc::preview::Tracking {
     fn exchange(&mut self, k: u64, _t: f64, measurement: Measurement) -> Result<Sample, LinkError> {
-        if k != self.sample {
-            return Err(format!(
-                "sample {k} out of sequence: the preview tracker is at {}",
-                self.sample
-            )
-            .into());
-        }
+        check_sequence(k, self.sample, "the preview tracker")?;
         Ok(self.step(measurement)?)
     }
 }

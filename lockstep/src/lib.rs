@@ -20,8 +20,8 @@ pub mod rig;
 pub mod trace;
 
 pub use experiment::{
-    run, run_observed, ControllerLink, ExperimentConfig, InProcess, LinkError, RobustnessCase, RunConfig,
-    RunError, RunOutput, StepView, PAPER_DISTURBANCE_ONSET,
+    check_sequence, run, run_observed, ControllerLink, ExperimentConfig, InProcess, LinkError,
+    RobustnessCase, RunConfig, RunError, RunOutput, StepView, PAPER_DISTURBANCE_ONSET,
 };
 pub use rig::{run_rig, OnMiss, RigError, RigLink, RigOptions, RigRun};
 pub use trace::{Metrics, RealtimeStats, Trace, TraceRow, TRACE_COLUMNS};

@@ -98,9 +98,7 @@ impl ControllerFmu {
 
 impl ControllerLink for ControllerFmu {
     fn exchange(&mut self, k: u64, t: f64, m: Measurement) -> Result<Sample, LinkError> {
-        if k != self.next {
-            return Err(format!("sample {k} out of sequence: the FMU is at {}", self.next).into());
-        }
+        lockstep::check_sequence(k, self.next, "the FMU")?;
         self.instance.set_real(&self.inputs, &m.to_array())?;
         let mut y = [0.0; OUTPUT_COUNT];
         self.instance.get_real(&self.outputs, &mut y)?;
