@@ -84,6 +84,11 @@ impl Pendubot {
         &self.betas
     }
 
+    /// The gravitational acceleration g (m/s²).
+    pub fn g(&self) -> f64 {
+        self.g
+    }
+
     /// The joint friction of the model.
     pub fn friction(&self) -> &Friction {
         &self.friction

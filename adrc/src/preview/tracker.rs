@@ -265,8 +265,6 @@ pub struct InversionJob {
     h: f64,
     /// The last sample index N.
     n: usize,
-    /// The linear parametrisation's first guess needs these.
-    guess: (f64, f64, f64),
     f: Vec<[f64; 5]>,
     theta1: Vec<f64>,
     r: Vec<f64>,
@@ -309,7 +307,6 @@ impl InversionJob {
             c_f1,
             h,
             n,
-            guess: (b.b2, params.g, b.b5),
             f: Vec::with_capacity(n + 1),
             theta1: Vec::with_capacity(n + 1),
             r: vec![0.0; n + 1],
@@ -379,7 +376,7 @@ impl InversionJob {
                 Stage::Guess => {
                     // The first guess: the linear parametrisation (12),
                     // β2 f̈ = gβ5 (θ_δ1 + θ_δ2).
-                    let (b2, g, b5) = self.guess;
+                    let (b2, g, b5) = (self.model.betas().b2, self.model.g(), self.model.betas().b5);
                     let f = &self.f[k];
                     self.theta1
                         .push(FRAC_PI_2 + (f[0] - b2 * f[2] / (g * b5)) / (self.c_f1 - 1.0));
