@@ -78,7 +78,7 @@ const DEADLINE: SecondsRange = SecondsRange {
 /// `--on-miss`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum OnMissArg {
-    /// Hold the torque applied over the sample before.
+    /// Hold the torque applied over the sample before (zero at the first sample).
     Hold,
     /// Apply zero.
     Zero,

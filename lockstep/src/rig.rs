@@ -38,7 +38,7 @@ pub trait RigLink {
 /// What the rig applies over a sample whose reply is late (`--on-miss`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum OnMiss {
-    /// The torque applied over the sample before.
+    /// The torque applied over the sample before (zero at the first sample).
     #[default]
     Hold,
     /// Zero.
@@ -326,17 +326,19 @@ mod tests {
             let options = RigOptions { on_miss, ..options() };
             let rig = run_rig(
                 &c,
-                &mut delayed(&c, |k| k % 10 == 5 || k == 100 || k == 101),
+                &mut delayed(&c, |k| k == 0 || k % 10 == 5 || k == 100 || k == 101),
                 options,
             )
             .unwrap();
             assert!(rig.stopped.is_none());
             let rows = &rig.trace.rows;
             for (k, r) in rows.iter().enumerate() {
-                let late = k % 10 == 5 || k == 100 || k == 101;
+                let late = k == 0 || k % 10 == 5 || k == 100 || k == 101;
                 assert_eq!(r.applied, !late, "sample {k}");
                 if late {
                     let want = match on_miss {
+                        // Before the first sample the rig has applied zero.
+                        OnMiss::Hold if k == 0 => 0.0,
                         OnMiss::Hold => rows[k - 1].sample.tau1,
                         OnMiss::Zero => 0.0,
                     };
@@ -351,7 +353,7 @@ mod tests {
                     stats.fallback_steps,
                     stats.max_consecutive_misses
                 ),
-                (22, 22, 2)
+                (23, 23, 2)
             );
             assert!(rig.metrics.rms_tracking_error.is_finite());
         }

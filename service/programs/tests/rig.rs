@@ -52,10 +52,14 @@ fn rig_follows_lockstep_until_its_first_miss(target: Target) {
     let misses = rig.trace.rows.iter().filter(|r| !r.applied).count() as u64;
     assert_eq!((stats.deadline_misses, stats.fallback_steps), (misses, misses));
     for (k, r) in rig.trace.rows.iter().enumerate().filter(|(_, r)| !r.applied) {
-        assert_eq!(
-            r.sample.tau1.to_bits(),
-            rig.trace.rows[k - 1].sample.tau1.to_bits()
-        );
+        // A miss holds the torque of the sample before; before the first sample
+        // the rig has applied zero (a loaded host can miss sample 0).
+        let held = if k == 0 {
+            0.0
+        } else {
+            rig.trace.rows[k - 1].sample.tau1
+        };
+        assert_eq!(r.sample.tau1.to_bits(), held.to_bits(), "sample {k}");
         assert!(r.sample.tracking_error.is_nan());
     }
     assert!(stats.rtt_p50_us > 0.0 && stats.rtt_max_us >= stats.rtt_p99_us);
