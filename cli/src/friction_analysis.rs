@@ -18,7 +18,7 @@ use plant::{Friction, Pendubot};
 use plotters::prelude::*;
 use serde_json::{json, Value};
 
-use adrc::preview::{PreviewLqr, PreviewTuning, TrackerSpec, Tracking};
+use adrc::preview::{PlanTuning, PreviewLqr, PreviewTuning, TrackerSpec, Tracking};
 use lockstep::ExperimentConfig;
 use rayon::prelude::*;
 
@@ -42,7 +42,16 @@ pub struct FrictionArgs {
     /// Skip the figure.
     #[arg(long)]
     pub no_plots: bool,
+    /// Also plan through stick and slip on the suite's joint-2 Coulomb rows (FDDP
+    /// told the plant's friction, `adrc::preview::plan`) and track each plan
+    /// (JSON "planned"; some seconds a row).
+    #[arg(long)]
+    pub plan: bool,
 }
+
+/// The horizon of a plan (s): the schedule's last move ends before 22 s; after the
+/// horizon the tracker holds the plan's last point.
+const PLAN_HORIZON: f64 = 25.0;
 
 /// The rest configurations of the tables and the figure (θ_δ1, rad): upright,
 /// halfway, the schedule's rests at ±π/5, and 0.8 rad, which the big move
@@ -297,6 +306,107 @@ fn preview_run(config: &ExperimentConfig, plant_friction: Friction, told: Fricti
     })
 }
 
+/// What a plan of [`planned_run`] was, besides its run.
+#[derive(Debug, Clone, Default)]
+struct PlanSummary {
+    cost: f64,
+    max_defect: f64,
+    accepted: usize,
+    max_abs_ef: f64,
+    max_abs_tau: f64,
+}
+
+/// The plan through stick and slip (`adrc::preview::plan`) of the controller's
+/// model told the plant's joint friction `plant_friction`, tracked by the preview
+/// tracker's TV-LQR and estimator along it, judged by the suite's rules; and the
+/// plan's own figures (`None` when there is no plan).
+fn planned_run(
+    config: &ExperimentConfig,
+    plant_friction: Friction,
+) -> (robustness::Outcome, Option<PlanSummary>) {
+    let mut c = config.clone();
+    c.plant.friction = plant_friction;
+    let mut summary = None;
+    let outcome = robustness::evaluate_link(&c, || {
+        let cc = &c.controller;
+        let schedule = c.schedule();
+        let frictionless = Friction {
+            coulomb_velocity: plant_friction.coulomb_velocity,
+            ..Friction::default()
+        };
+        let guess =
+            adrc::preview::stable_inversion(&cc.model, frictionless, &schedule, cc.sample_time, PLAN_HORIZON)
+                .map_err(|e| e.to_string())?;
+        let c_f1 = adrc::Linearization::new(&cc.model)
+            .map_err(|e| e.to_string())?
+            .flat_theta1_coefficient();
+        let told = Pendubot::new(&cc.model, plant_friction);
+        let plan = adrc::preview::plan(
+            &told,
+            c_f1,
+            &guess,
+            cc.sample_time,
+            cc.torque_limit,
+            &PlanTuning::default(),
+        )
+        .map_err(|e| e.to_string())?;
+        let r = &plan.reference;
+        summary = Some(PlanSummary {
+            cost: plan.cost,
+            max_defect: plan.max_defect,
+            accepted: plan.accepted,
+            max_abs_ef: r
+                .states
+                .iter()
+                .zip(&r.flat)
+                .map(|(x, f)| (c_f1 * (x[0] - PI / 2.0) + x[1] - f).abs())
+                .fold(0.0, f64::max),
+            max_abs_tau: r.torques.iter().map(|t| t.abs()).fold(0.0, f64::max),
+        });
+        let spec = TrackerSpec {
+            model: &cc.model,
+            friction: plant_friction,
+            schedule: &schedule,
+            sample_time: cc.sample_time,
+            horizon: PLAN_HORIZON,
+            torque_limit: cc.torque_limit,
+            tuning: &PreviewTuning::default(),
+        };
+        PreviewLqr::along(&spec, plan)
+            .map(|p| Box::new(Tracking::new(p)) as Box<dyn lockstep::ControllerLink + Send>)
+            .map_err(|e| e.to_string())
+    });
+    (outcome, summary)
+}
+
+/// [`planned_run`] on the suite's joint-2 Coulomb rows `grid`.
+fn planned_rows(config: &ExperimentConfig, grid: &[f64]) -> Vec<Value> {
+    let runs: Vec<_> = grid
+        .par_iter()
+        .map(|&v| {
+            let mut f = config.plant.friction;
+            f.coulomb[1] = v;
+            planned_run(config, f)
+        })
+        .collect();
+    grid.iter()
+        .zip(&runs)
+        .map(|(v, (outcome, plan))| {
+            json!({
+                "coulomb2": v,
+                "plan": plan.as_ref().map(|p| json!({
+                    "cost": p.cost,
+                    "max_defect": p.max_defect,
+                    "accepted_iterations": p.accepted,
+                    "max_abs_ef": p.max_abs_ef,
+                    "max_abs_tau": p.max_abs_tau,
+                })),
+                "tracked": robustness::outcome_json(outcome),
+            })
+        })
+        .collect()
+}
+
 /// The preview tracker on the suite's joint-2 rows (`parameter` viscous2 or
 /// coulomb2, values `grid`), told no friction and told the plant's.
 fn preview_rows(config: &ExperimentConfig, parameter: &str, grid: &[f64]) -> Vec<Value> {
@@ -454,6 +564,10 @@ pub fn main(args: &FrictionArgs) -> anyhow::Result<()> {
         "controllability": controllability,
         "preview": preview,
     });
+    let mut result = result;
+    if args.plan {
+        result["planned"] = json!(planned_rows(&config, &coulomb));
+    }
 
     if !args.no_plots {
         std::fs::create_dir_all(&args.out)
@@ -573,6 +687,7 @@ fn print_tables(r: &Value) {
     print_floor(r);
     crate::friction_controllability::print(&r["controllability"]);
     print_preview(r);
+    print_planned(r);
 }
 
 /// The preview tracker's table: verdict and max |e_f| before 22 s, told no friction
@@ -610,6 +725,37 @@ fn print_preview(r: &Value) {
                 cell("told_the_friction")
             );
         }
+    }
+}
+
+fn print_planned(r: &Value) {
+    let Some(rows) = r["planned"].as_array() else {
+        return;
+    };
+    let passed = rows
+        .iter()
+        .filter(|row| row["tracked"]["pass"] == json!(true))
+        .count();
+    println!(
+        "\nplanned through stick and slip (FDDP told the friction) + TV-LQR, coulomb2: {passed} of {} pass; max |e_f| of the plan, then tracked before 22 s / from 22 s / last 5 s (rad):",
+        rows.len()
+    );
+    for row in rows {
+        let o = &row["tracked"];
+        let number = |v: &Value| v.as_f64().unwrap_or(f64::NAN);
+        let verdict = if o["pass"] == json!(true) {
+            "pass".to_owned()
+        } else {
+            o["reason"].as_str().unwrap_or("").chars().take(56).collect()
+        };
+        println!(
+            "  {:.4}: plan {:.4}; {:.4} / {:.4} / {:.4} {verdict}",
+            number(&row["coulomb2"]),
+            number(&row["plan"]["max_abs_ef"]),
+            number(&o["max_abs_ef_before_22s"]),
+            number(&o["max_abs_ef_from_22s"]),
+            number(&o["max_abs_ef_last_5s"]),
+        );
     }
 }
 

@@ -67,6 +67,7 @@ use std::f64::consts::FRAC_PI_2;
 
 use nalgebra::{DMatrix, Matrix2x4, Matrix4, RowVector4, SMatrix, SVector, Vector2, Vector4};
 
+use super::plan::Plan;
 use crate::model::{Friction, Pendubot, State};
 use crate::riccati::{dare, kalman_gain, RiccatiError};
 use crate::{Measurement, PhysicalParams, Sample, Schedule, StepError};
@@ -645,6 +646,13 @@ impl PreviewLqr {
         TrackerJob::new(spec)?.run()
     }
 
+    /// The tracker of `spec`'s weights along `plan` (`super::plan`): its reference
+    /// and its step Jacobians instead of the stable inversion and the tangent
+    /// holds; `spec`'s friction, schedule and horizon play no part.
+    pub fn along(spec: &TrackerSpec, plan: Plan) -> Result<Self, PreviewError> {
+        TrackerJob::along(spec, plan)?.run()
+    }
+
     /// The reference the tracker follows.
     pub fn reference(&self) -> &Reference {
         &self.reference
@@ -717,6 +725,8 @@ enum TrackerStage {
     Inversion(Box<InversionJob>),
     /// The tangent holds along the reference.
     Holds(Reference),
+    /// The DARE at the final rest, from the last hold.
+    Terminal(Reference),
     /// The backward Riccati pass, from the DARE solution at the final rest.
     Riccati(Reference, Matrix4<f64>),
     /// The estimator's gain, then done.
@@ -743,16 +753,29 @@ pub struct TrackerJob {
 impl TrackerJob {
     /// The job of [`PreviewLqr::new`] for the same `spec`.
     pub fn new(spec: &TrackerSpec) -> Result<Self, PreviewError> {
-        let (model, tuning) = (spec.model, spec.tuning);
-        let lin = crate::Linearization::new(model)?;
         let inversion = InversionJob::new(
-            model,
+            spec.model,
             spec.friction,
             spec.schedule,
             spec.sample_time,
             spec.horizon,
         )?;
-        let c_f1 = lin.flat_theta1_coefficient();
+        Self::starting(spec, TrackerStage::Inversion(Box::new(inversion)), Vec::new())
+    }
+
+    /// The job of [`PreviewLqr::along`]: the TV-LQR and the estimator of `spec`'s
+    /// weights on the plan's reference and step Jacobians (its holds).
+    pub fn along(spec: &TrackerSpec, plan: Plan) -> Result<Self, PreviewError> {
+        Self::starting(spec, TrackerStage::Terminal(plan.reference), plan.steps)
+    }
+
+    fn starting(
+        spec: &TrackerSpec,
+        stage: TrackerStage,
+        holds: Vec<(Matrix4<f64>, Vector4<f64>)>,
+    ) -> Result<Self, PreviewError> {
+        let (model, tuning) = (spec.model, spec.tuning);
+        let c_f1 = crate::Linearization::new(model)?.flat_theta1_coefficient();
         let c_f = RowVector4::new(c_f1, 1.0, 0.0, 0.0);
         let q = Matrix4::from_diagonal(&Vector4::from(tuning.q)) + c_f.transpose() * c_f * tuning.q_flat;
         Ok(Self {
@@ -762,10 +785,10 @@ impl TrackerJob {
             torque_limit: spec.torque_limit,
             tuning: *tuning,
             q,
-            holds: Vec::new(),
+            holds,
             gains: Vec::new(),
             cursor: 0,
-            stage: Some(TrackerStage::Inversion(Box::new(inversion))),
+            stage: Some(stage),
         })
     }
 
@@ -838,8 +861,11 @@ impl TrackerJob {
                     self.holds.push(hold(&a, &b, self.sample_time));
                     self.cursor += 1;
                 }
+                (TrackerStage::Terminal(reference), false)
+            }
+            TrackerStage::Terminal(reference) => {
                 if !take(budget, cost::DARE) {
-                    return Ok((TrackerStage::Holds(reference), true));
+                    return Ok((TrackerStage::Terminal(reference), true));
                 }
                 let n = self.holds.len();
                 let to_d = |m: &Matrix4<f64>| DMatrix::from_fn(4, 4, |i, j| m[(i, j)]);

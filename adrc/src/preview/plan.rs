@@ -1,0 +1,574 @@
+//! The plan through stick and slip: a reference of the nonlinear model (1) *with*
+//! a joint-2 Coulomb friction, found by feasibility-driven DDP (FDDP; Mastalli et
+//! al., "Crocoddyl", ICRA 2020). docs/FRICTION.md ("Planning through stick and
+//! slip") gives why: at every stop of joint 2 the Coulomb slope sweeps through the
+//! coefficient b0 where τ1 loses the joint, and no linear law of a frictionless
+//! reference survives it; a reference that already sticks and slips as the model
+//! does leaves the tracker only small deviations.
+//!
+//! # Equations
+//!
+//! **Step.** F(x, τ1): `substeps` RK4 steps of (1) over T_s with τ1 held
+//! ([`crate::model::rk4`]), the model's joint friction included. Its Jacobians
+//! A_k = ∂F/∂x, B_k = ∂F/∂τ1 by central differences of F (step [`JACOBIAN_STEP`]).
+//!
+//! **Cost.** Around the first guess (x*_k, τ*_k), the frictionless stable inversion
+//! ([`super::stable_inversion`]), which holds f on f*:
+//!
+//! ```text
+//! J = Σ_{k<N} [δx_kᵀ Q δx_k + r δτ_k² + w_τ (τ_k − sat τ_k)²] + w_N |δx_N|²,
+//! Q = diag(q) + q_f c_fᵀ c_f,
+//! ```
+//!
+//! δx = x − x*, δτ = τ1 − τ*: c_f δx is the flat output's tracking error e_f, and
+//! sat the command limit.
+//!
+//! **FDDP.** The guess is infeasible with friction: its defects
+//! f̄_{k+1} = F(x_k, τ_k) − x_{k+1} are not zero. The backward pass carries them,
+//! V'_x = V_x + V_xx f̄_{k+1}; with Q_x = l_x + Aᵀ V'_x, Q_u = l_u + Bᵀ V'_x,
+//! Q_xx = l_xx + Aᵀ V_xx A, Q_ux = Bᵀ V_xx A, Q_uu = l_uu + Bᵀ V_xx B + μ, the step
+//! is κ_k = −Q_u / Q_uu and the gain K_k = −Q_ux / Q_uu; then
+//! V_x = Q_x + K_kᵀ Q_u and V_xx = Q_xx + K_kᵀ Q_ux. The forward pass, for a step
+//! length α, is τ̂_k = τ_k + α κ_k + K_k (x̂_k − x_k) and
+//! x̂_{k+1} = F(x̂_k, τ̂_k) − (1 − α) f̄_{k+1}: each defect shrinks by (1 − α). A step
+//! is taken if it lowers the merit J + w_gap Σ |f̄_k|₁ (μ ÷ 3), else the next α is
+//! tried; when none is, μ × 10. At the end a closed-loop rollout
+//! τ_k = τ̂_k + K_k (x_k − x̂_k) from the initial state makes the plan feasible:
+//! every plan point is a step of the model from the one before.
+//!
+//! The plan's states, torques and Jacobians A_k, B_k are then what the preview
+//! tracker's TV-LQR and estimator are built on ([`super::PreviewLqr::along`]).
+//!
+//! # Limits
+//!
+//! - The planner is told the friction; nothing here estimates it.
+//! - A plan is computed at once ([`plan`]), not yet as a job in pieces as the
+//!   stable inversion is: a 25 s plan takes 4 s to 13 s on the development machine
+//!   (about 0.12 s an iteration, 30 to 100 iterations), far beyond the budget of a
+//!   sample.
+//! - It plans the schedule, not a recovery: a push that makes joint 2 slip where
+//!   the plan has it stuck is left to the tracker (docs/FRICTION.md).
+
+use nalgebra::{Matrix4, RowVector4, Vector4};
+
+use super::tracker::Reference;
+use crate::model::{rk4, Pendubot, State};
+
+/// The central-difference step of the Jacobians of F (rad, rad/s, N·m).
+pub const JACOBIAN_STEP: f64 = 1e-6;
+/// The step lengths α the forward pass tries, in order.
+const STEP_LENGTHS: [f64; 6] = [1.0, 0.5, 0.25, 0.1, 0.03, 0.01];
+/// The regularisation μ of Q_uu at the start, and its floor and ceiling.
+const MU_START: f64 = 1e-6;
+const MU_MIN: f64 = 1e-10;
+const MU_MAX: f64 = 1e10;
+
+/// The weights and iterations of the plan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanTuning {
+    /// Diagonal of Q on δx = [θ1, θ2, θ̇1, θ̇2] (1/rad², 1/(rad/s)²).
+    pub q: [f64; 4],
+    /// Weight q_f on the flat output's error (c_f δx)² (1/rad²).
+    pub q_flat: f64,
+    /// Weight r on δτ1² (1/(N·m)²).
+    pub r: f64,
+    /// Weight w_N on the last state's |δx_N|².
+    pub terminal: f64,
+    /// Weight w_τ on (τ1 − sat τ1)², the torque beyond the command limit.
+    pub torque_limit: f64,
+    /// Weight w_gap of the defects in the merit.
+    pub gap_weight: f64,
+    /// FDDP iterations, at most.
+    pub iterations: usize,
+    /// FDDP stops when the plan is feasible and a step lowered the merit by less
+    /// than this fraction of it.
+    pub tolerance: f64,
+    /// RK4 sub-steps of F per sample.
+    pub substeps: u32,
+}
+
+impl Default for PlanTuning {
+    /// The weights of docs/FRICTION.md: the flat output's error first, the state
+    /// and torque deviations light; up to 100 iterations of F with 2 sub-steps.
+    fn default() -> Self {
+        Self {
+            q: [0.1, 0.1, 0.01, 0.01],
+            q_flat: 1000.0,
+            r: 0.01,
+            terminal: 1000.0,
+            torque_limit: 1e4,
+            gap_weight: 1e3,
+            iterations: 100,
+            tolerance: 1e-6,
+            substeps: 2,
+        }
+    }
+}
+
+/// Why there is no plan.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    /// The first guess has fewer than two points.
+    #[error("the plan needs a first guess of at least two points, not {0}")]
+    Guess(usize),
+    /// The final rollout left the finite numbers.
+    #[error("the plan's rollout is not finite at sample {0}")]
+    NotFinite(usize),
+}
+
+/// A plan ([`plan`]).
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// The plan: states, torques and the schedule's f*; every state is the step of
+    /// the one before (the reference's residual is 0).
+    pub reference: Reference,
+    /// (A_k, B_k) at each plan point (the last at the last state and torque).
+    pub steps: Vec<(Matrix4<f64>, Vector4<f64>)>,
+    /// The cost J of the plan.
+    pub cost: f64,
+    /// The largest defect |f̄_k|∞ when FDDP stopped, before the final rollout.
+    pub max_defect: f64,
+    /// The FDDP iterations whose step was taken.
+    pub accepted: usize,
+}
+
+/// F(x, τ1) (module docs).
+fn step(model: &Pendubot, x: &State, tau1: f64, h: f64, substeps: u32) -> State {
+    let mut y = *x;
+    rk4(model, &mut y, tau1, 0.0, h, substeps);
+    y
+}
+
+/// (A, B) of F at (x, τ1) by central differences.
+fn jacobians(model: &Pendubot, x: &State, tau1: f64, h: f64, substeps: u32) -> (Matrix4<f64>, Vector4<f64>) {
+    let e = JACOBIAN_STEP;
+    let mut a = Matrix4::zeros();
+    for j in 0..4 {
+        let (mut up, mut down) = (*x, *x);
+        up[j] += e;
+        down[j] -= e;
+        let (fu, fd) = (
+            step(model, &up, tau1, h, substeps),
+            step(model, &down, tau1, h, substeps),
+        );
+        for i in 0..4 {
+            a[(i, j)] = (fu[i] - fd[i]) / (2.0 * e);
+        }
+    }
+    let (fu, fd) = (
+        step(model, x, tau1 + e, h, substeps),
+        step(model, x, tau1 - e, h, substeps),
+    );
+    let b = Vector4::from_fn(|i, _| (fu[i] - fd[i]) / (2.0 * e));
+    (a, b)
+}
+
+fn vector(x: &State) -> Vector4<f64> {
+    Vector4::new(x[0], x[1], x[2], x[3])
+}
+
+/// The problem of one plan: the model, the guess and the weights.
+struct Problem<'a> {
+    model: &'a Pendubot,
+    guess: &'a Reference,
+    h: f64,
+    limit: Option<f64>,
+    q: Matrix4<f64>,
+    tuning: PlanTuning,
+}
+
+impl Problem<'_> {
+    fn step(&self, x: &State, tau1: f64) -> State {
+        step(self.model, x, tau1, self.h, self.tuning.substeps)
+    }
+
+    /// τ1 beyond the command limit: τ1 − sat τ1.
+    fn excess(&self, tau1: f64) -> f64 {
+        self.limit.map_or(0.0, |l| tau1 - tau1.clamp(-l, l))
+    }
+
+    fn deviation(&self, k: usize, x: &State) -> Vector4<f64> {
+        vector(x) - vector(&self.guess.states[k])
+    }
+
+    /// J of the trajectory (`xs`, `us`).
+    fn cost(&self, xs: &[State], us: &[f64]) -> f64 {
+        let n = us.len();
+        let running: f64 = (0..n)
+            .map(|k| {
+                let dx = self.deviation(k, &xs[k]);
+                let du = us[k] - self.guess.torques[k];
+                (dx.transpose() * self.q * dx)[0]
+                    + self.tuning.r * du * du
+                    + self.tuning.torque_limit * self.excess(us[k]).powi(2)
+            })
+            .sum();
+        running + self.tuning.terminal * self.deviation(n, &xs[n]).norm_squared()
+    }
+
+    /// The merit of a trajectory: its cost and its defects.
+    fn merit(&self, t: &Trajectory) -> f64 {
+        let gaps: f64 = t.defects.iter().map(|d| d.abs().sum()).sum();
+        self.cost(&t.xs, &t.us) + self.tuning.gap_weight * gaps
+    }
+}
+
+/// A trajectory of FDDP: states x_0..x_N, torques τ_0..τ_{N−1} and defects
+/// f̄_0..f̄_N (f̄_0 = 0: x_0 is the initial state).
+#[derive(Debug, Clone)]
+struct Trajectory {
+    xs: Vec<State>,
+    us: Vec<f64>,
+    defects: Vec<Vector4<f64>>,
+}
+
+impl Trajectory {
+    fn is_feasible(&self) -> bool {
+        self.defects.iter().all(|d| d.amax() == 0.0)
+    }
+
+    fn max_defect(&self) -> f64 {
+        self.defects.iter().map(|d| d.amax()).fold(0.0, f64::max)
+    }
+}
+
+/// The backward pass's result: feed-forward steps κ_k and gains K_k.
+struct Pass {
+    feedforward: Vec<f64>,
+    gains: Vec<RowVector4<f64>>,
+}
+
+/// The backward pass (module docs), or `None` if some Q_uu is not positive.
+fn backward(p: &Problem, t: &Trajectory, steps: &[(Matrix4<f64>, Vector4<f64>)], mu: f64) -> Option<Pass> {
+    let Trajectory { xs, us, defects } = t;
+    let n = us.len();
+    let w = p.tuning.terminal;
+    let mut vx = p.deviation(n, &xs[n]) * (2.0 * w);
+    let mut vxx = Matrix4::identity() * (2.0 * w);
+    let mut pass = Pass {
+        feedforward: vec![0.0; n],
+        gains: vec![RowVector4::zeros(); n],
+    };
+    for k in (0..n).rev() {
+        let (a, b) = &steps[k];
+        let vx_next = vx + vxx * defects[k + 1];
+        let lx = p.q * p.deviation(k, &xs[k]) * 2.0;
+        let excess = p.excess(us[k]);
+        let lu = 2.0 * p.tuning.r * (us[k] - p.guess.torques[k]) + 2.0 * p.tuning.torque_limit * excess;
+        let luu = 2.0 * p.tuning.r
+            + if excess != 0.0 {
+                2.0 * p.tuning.torque_limit
+            } else {
+                0.0
+            };
+        let qx = lx + a.transpose() * vx_next;
+        let qu = lu + (b.transpose() * vx_next)[0];
+        let vxx_b = vxx * b;
+        let qxx = p.q * 2.0 + a.transpose() * vxx * a;
+        let qux = vxx_b.transpose() * a;
+        let quu = luu + (b.transpose() * vxx_b)[0] + mu;
+        if quu.is_nan() || quu <= 0.0 {
+            return None;
+        }
+        let (kff, gain) = (-qu / quu, -qux / quu);
+        vx = qx + gain.transpose() * qu;
+        vxx = qxx + gain.transpose() * qux;
+        vxx = (vxx + vxx.transpose()) / 2.0;
+        pass.feedforward[k] = kff;
+        pass.gains[k] = gain;
+    }
+    Some(pass)
+}
+
+/// The forward pass for step length `alpha` from `t`, or `None` if it left the
+/// finite numbers.
+fn forward(p: &Problem, t: &Trajectory, pass: &Pass, alpha: f64) -> Option<Trajectory> {
+    let Trajectory { xs, us, defects } = t;
+    let n = us.len();
+    let mut new_xs = Vec::with_capacity(n + 1);
+    let mut new_us = Vec::with_capacity(n);
+    let mut new_defects = Vec::with_capacity(n + 1);
+    new_xs.push(xs[0]);
+    new_defects.push(Vector4::zeros());
+    for k in 0..n {
+        let dx = vector(&new_xs[k]) - vector(&xs[k]);
+        let u = us[k] + alpha * pass.feedforward[k] + (pass.gains[k] * dx)[0];
+        let next = p.step(&new_xs[k], u);
+        let defect = defects[k + 1] * (1.0 - alpha);
+        let x = [
+            next[0] - defect[0],
+            next[1] - defect[1],
+            next[2] - defect[2],
+            next[3] - defect[3],
+        ];
+        if !(u.is_finite() && x.iter().all(|v| v.is_finite())) {
+            return None;
+        }
+        new_us.push(u);
+        new_xs.push(x);
+        new_defects.push(defect);
+    }
+    Some(Trajectory {
+        xs: new_xs,
+        us: new_us,
+        defects: new_defects,
+    })
+}
+
+/// The plan of `model` (with the friction it is told) from `guess`, the
+/// frictionless stable inversion of the schedule at `sample_time` (module docs);
+/// `c_f1` is the flat output's θ1 coefficient (6). A τ1 beyond ±`torque_limit` is
+/// penalised (w_τ): the inversion's τ1 has a spike of some 180 N·m where θ2 crosses
+/// 0 in the big move (the passive row's θ̈1 coefficient β3 (1 − cos θ2) vanishes
+/// there), which the tracker's command limit would cut.
+pub fn plan(
+    model: &Pendubot,
+    c_f1: f64,
+    guess: &Reference,
+    sample_time: f64,
+    torque_limit: Option<f64>,
+    tuning: &PlanTuning,
+) -> Result<Plan, PlanError> {
+    let points = guess.states.len();
+    if points < 2 || guess.torques.len() < points - 1 {
+        return Err(PlanError::Guess(points));
+    }
+    let n = points - 1;
+    let c_f = RowVector4::new(c_f1, 1.0, 0.0, 0.0);
+    let p = Problem {
+        model,
+        guess,
+        h: sample_time,
+        limit: torque_limit,
+        q: Matrix4::from_diagonal(&Vector4::from(tuning.q)) + c_f.transpose() * c_f * tuning.q_flat,
+        tuning: *tuning,
+    };
+    let xs = guess.states.clone();
+    // The guess's torques within the limit: its defects grow where they are cut,
+    // which FDDP closes as it closes the friction's.
+    let us: Vec<f64> = guess.torques[..n].iter().map(|&u| u - p.excess(u)).collect();
+    let defects = std::iter::once(Vector4::zeros())
+        .chain((0..n).map(|k| vector(&p.step(&xs[k], us[k])) - vector(&xs[k + 1])))
+        .collect();
+    let mut t = Trajectory { xs, us, defects };
+    let mut merit = p.merit(&t);
+    let mut mu = MU_START;
+    let mut accepted = 0;
+    let mut last_pass = None;
+    for _ in 0..tuning.iterations {
+        let steps: Vec<_> = (0..n)
+            .map(|k| jacobians(model, &t.xs[k], t.us[k], sample_time, tuning.substeps))
+            .collect();
+        let Some(pass) = backward(&p, &t, &steps, mu) else {
+            mu = (mu * 10.0).min(MU_MAX);
+            continue;
+        };
+        let mut taken = false;
+        let before = merit;
+        for alpha in STEP_LENGTHS {
+            if let Some(next) = forward(&p, &t, &pass, alpha) {
+                let new_merit = p.merit(&next);
+                if new_merit < merit {
+                    (t, merit) = (next, new_merit);
+                    taken = true;
+                    break;
+                }
+            }
+        }
+        last_pass = Some(pass);
+        if taken {
+            accepted += 1;
+            mu = (mu / 3.0).max(MU_MIN);
+            // Feasible, and the last step gained next to nothing: converged.
+            if t.is_feasible() && before - merit <= tuning.tolerance * merit {
+                break;
+            }
+        } else {
+            mu = (mu * 10.0).min(MU_MAX);
+        }
+    }
+    let max_defect = t.max_defect();
+    // The final rollout: closed loop around the last trajectory, from x_0.
+    let mut states = Vec::with_capacity(n + 1);
+    let mut torques = Vec::with_capacity(n + 1);
+    states.push(t.xs[0]);
+    for k in 0..n {
+        let dx = vector(&states[k]) - vector(&t.xs[k]);
+        let feedback = last_pass.as_ref().map_or(0.0, |pass| (pass.gains[k] * dx)[0]);
+        let u = t.us[k] + feedback;
+        let next = p.step(&states[k], u);
+        if !(u.is_finite() && next.iter().all(|v| v.is_finite())) {
+            return Err(PlanError::NotFinite(k));
+        }
+        torques.push(u);
+        states.push(next);
+    }
+    // The last point keeps the guess's final torque (the rest's gravity torque).
+    torques.push(guess.torques.get(n).copied().unwrap_or(t.us[n - 1]));
+    let steps = (0..=n)
+        .map(|k| jacobians(model, &states[k], torques[k], sample_time, tuning.substeps))
+        .collect();
+    let cost = p.cost(&states, &torques[..n]);
+    Ok(Plan {
+        reference: Reference {
+            states,
+            torques,
+            flat: guess.flat.clone(),
+            residual: 0.0,
+        },
+        steps,
+        cost,
+        max_defect,
+        accepted,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    use crate::model::Friction;
+    use crate::preview::{paper, stable_inversion};
+
+    /// The paper's model told a joint-2 Coulomb friction `c` (smoothed at 0.01 rad/s,
+    /// as in the suite), the frictionless inversion of the first 6 s of the
+    /// schedule (the first move, 3 s to 5 s), and c_f1.
+    fn problem(c: f64) -> (Pendubot, Reference, f64) {
+        let (params, schedule) = paper();
+        let smooth = Friction {
+            coulomb_velocity: 0.01,
+            ..Friction::default()
+        };
+        let guess = stable_inversion(&params, smooth, &schedule, 1e-3, 6.0).unwrap();
+        let told = Pendubot::new(
+            &params,
+            Friction {
+                coulomb: [0.0, c],
+                ..smooth
+            },
+        );
+        let c_f1 = crate::Linearization::new(&params)
+            .unwrap()
+            .flat_theta1_coefficient();
+        (told, guess, c_f1)
+    }
+
+    fn max_flat_error(r: &Reference, c_f1: f64) -> f64 {
+        r.states
+            .iter()
+            .zip(&r.flat)
+            .map(|(x, f)| (c_f1 * (x[0] - std::f64::consts::FRAC_PI_2) + x[1] - f).abs())
+            .fold(0.0, f64::max)
+    }
+
+    /// With 0.038 N·m of Coulomb friction on joint 2 the frictionless inversion's
+    /// torques, played open loop, leave the flat output's schedule by far more than
+    /// 0.1 rad; the plan is a trajectory of the model (every point the step of the
+    /// one before, to the bit) that holds f within 0.01 rad of it, with τ1 within
+    /// the suite's 5.5 N·m but for the penalty's small excess.
+    #[test]
+    fn the_plan_is_a_trajectory_of_the_model_that_holds_the_flat_output() {
+        let (told, guess, c_f1) = problem(0.038);
+        let mut open_loop = guess.clone();
+        for k in 0..guess.torques.len() - 1 {
+            open_loop.states[k + 1] = step(&told, &open_loop.states[k], guess.torques[k], 1e-3, 2);
+        }
+        assert!(max_flat_error(&open_loop, c_f1) > 0.1);
+        let plan = plan(&told, c_f1, &guess, 1e-3, Some(5.5), &PlanTuning::default()).unwrap();
+        let r = &plan.reference;
+        assert_eq!(r.states.len(), guess.states.len());
+        assert_eq!(r.states[0], guess.states[0]);
+        for k in 0..r.states.len() - 1 {
+            assert_eq!(
+                step(&told, &r.states[k], r.torques[k], 1e-3, 2),
+                r.states[k + 1],
+                "k = {k}"
+            );
+        }
+        let error = max_flat_error(r, c_f1);
+        assert!(error < 0.01, "max |e_f| of the plan {error}");
+        let tau = r.torques.iter().fold(0.0, |m: f64, t| m.max(t.abs()));
+        assert!(tau < 5.6, "max |τ1| of the plan {tau}");
+        assert_eq!(plan.steps.len(), r.states.len());
+        assert!(plan.accepted > 0 && plan.cost.is_finite());
+    }
+
+    /// Without friction the guess is already a trajectory of the model but for the
+    /// inversion's discretisation: FDDP closes its small defects at once.
+    #[test]
+    fn without_friction_the_plan_is_the_inversion() {
+        let (told, guess, c_f1) = problem(0.0);
+        let plan = plan(&told, c_f1, &guess, 1e-3, Some(5.5), &PlanTuning::default()).unwrap();
+        let drift = plan
+            .reference
+            .states
+            .iter()
+            .zip(&guess.states)
+            .map(|(a, b)| (0..4).map(|i| (a[i] - b[i]).abs()).fold(0.0, f64::max))
+            .fold(0.0, f64::max);
+        assert!(drift < 1e-3, "{drift}");
+        assert!(max_flat_error(&plan.reference, c_f1) < 1e-3);
+    }
+
+    /// The preview tracker along the plan ([`crate::preview::PreviewLqr::along`]),
+    /// positions only, on the model it was told (4 RK4 sub-steps a sample): the first
+    /// move with 0.038 N·m on joint 2 to within 0.01 rad of f*, where the tracker of
+    /// the frictionless inversion is off by more than 0.05 rad.
+    #[test]
+    fn the_tracker_along_the_plan_holds_the_flat_output_through_stick_and_slip() {
+        use crate::preview::{PreviewLqr, PreviewTuning, TrackerSpec, Tracking};
+        use crate::Measurement;
+        let (told, guess, c_f1) = problem(0.038);
+        let (params, schedule) = paper();
+        let spec = TrackerSpec {
+            model: &params,
+            friction: *told.friction(),
+            schedule: &schedule,
+            sample_time: 1e-3,
+            horizon: 6.0,
+            torque_limit: Some(5.5),
+            tuning: &PreviewTuning::default(),
+        };
+        let run = |tracker: PreviewLqr| {
+            let mut tracking = Tracking::new(tracker);
+            let mut x = guess.states[0];
+            let mut worst = 0.0f64;
+            for _ in 0..6000 {
+                let s = tracking
+                    .step(Measurement {
+                        theta1: x[0],
+                        theta2: x[1],
+                    })
+                    .unwrap();
+                worst = worst.max(s.tracking_error.abs());
+                rk4(&told, &mut x, s.tau1, 0.0, 1e-3, 4);
+            }
+            worst
+        };
+        let plan = plan(&told, c_f1, &guess, 1e-3, Some(5.5), &PlanTuning::default()).unwrap();
+        let along = run(PreviewLqr::along(&spec, plan).unwrap());
+        assert!(along < 0.01, "along the plan: max |e_f| {along}");
+        let unplanned = TrackerSpec {
+            friction: Friction {
+                coulomb_velocity: 0.01,
+                ..Friction::default()
+            },
+            ..spec
+        };
+        let blind = run(PreviewLqr::new(&unplanned).unwrap());
+        assert!(
+            blind > 0.05,
+            "the frictionless inversion's tracker: max |e_f| {blind}"
+        );
+    }
+
+    #[test]
+    fn a_guess_of_one_point_is_refused() {
+        let (told, mut guess, c_f1) = problem(0.0);
+        guess.states.truncate(1);
+        assert_eq!(
+            plan(&told, c_f1, &guess, 1e-3, None, &PlanTuning::default()).unwrap_err(),
+            PlanError::Guess(1)
+        );
+    }
+}
