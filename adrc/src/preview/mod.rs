@@ -20,7 +20,7 @@ pub mod probing;
 pub mod tracker;
 
 pub use identify::{Probe, ViscousEstimator, WindowSums};
-pub use plan::{plan, Plan, PlanError, PlanTuning};
+pub use plan::{plan, plan_from, Plan, PlanError, PlanTuning};
 pub use probing::{PreviewState, ProbingPreview};
 pub use tracker::{
     stable_inversion, Estimate, InversionJob, PreviewError, PreviewLqr, PreviewTuning, Reference, TrackerJob,

@@ -108,8 +108,8 @@ impl Default for PlanTuning {
 /// Why there is no plan.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PlanError {
-    /// The first guess has fewer than two points.
-    #[error("the plan needs a first guess of at least two points, not {0}")]
+    /// The first trajectory has fewer than two points, or the target not as many.
+    #[error("the plan needs a first trajectory of at least two points and a target of as many, not {0}")]
     Guess(usize),
     /// The final rollout left the finite numbers.
     #[error("the plan's rollout is not finite at sample {0}")]
@@ -167,10 +167,10 @@ fn vector(x: &State) -> Vector4<f64> {
     Vector4::new(x[0], x[1], x[2], x[3])
 }
 
-/// The problem of one plan: the model, the guess and the weights.
+/// The problem of one plan: the model, the target and the weights.
 struct Problem<'a> {
     model: &'a Pendubot,
-    guess: &'a Reference,
+    target: &'a Reference,
     h: f64,
     limit: Option<f64>,
     q: Matrix4<f64>,
@@ -188,7 +188,7 @@ impl Problem<'_> {
     }
 
     fn deviation(&self, k: usize, x: &State) -> Vector4<f64> {
-        vector(x) - vector(&self.guess.states[k])
+        vector(x) - vector(&self.target.states[k])
     }
 
     /// J of the trajectory (`xs`, `us`).
@@ -197,7 +197,7 @@ impl Problem<'_> {
         let running: f64 = (0..n)
             .map(|k| {
                 let dx = self.deviation(k, &xs[k]);
-                let du = us[k] - self.guess.torques[k];
+                let du = us[k] - self.target.torques[k];
                 (dx.transpose() * self.q * dx)[0]
                     + self.tuning.r * du * du
                     + self.tuning.torque_limit * self.excess(us[k]).powi(2)
@@ -254,7 +254,7 @@ fn backward(p: &Problem, t: &Trajectory, steps: &[(Matrix4<f64>, Vector4<f64>)],
         let vx_next = vx + vxx * defects[k + 1];
         let lx = p.q * p.deviation(k, &xs[k]) * 2.0;
         let excess = p.excess(us[k]);
-        let lu = 2.0 * p.tuning.r * (us[k] - p.guess.torques[k]) + 2.0 * p.tuning.torque_limit * excess;
+        let lu = 2.0 * p.tuning.r * (us[k] - p.target.torques[k]) + 2.0 * p.tuning.torque_limit * excess;
         let luu = 2.0 * p.tuning.r
             + if excess != 0.0 {
                 2.0 * p.tuning.torque_limit
@@ -316,7 +316,8 @@ fn forward(p: &Problem, t: &Trajectory, pass: &Pass, alpha: f64) -> Option<Traje
 }
 
 /// The plan of `model` (with the friction it is told) from `guess`, the
-/// frictionless stable inversion of the schedule at `sample_time` (module docs);
+/// frictionless stable inversion of the schedule at `sample_time` (module docs):
+/// [`plan_from`] with the guess as both target and first trajectory.
 /// `c_f1` is the flat output's θ1 coefficient (6). A τ1 beyond ±`torque_limit` is
 /// penalised (w_τ): the inversion's τ1 has a spike of some 180 N·m where θ2 crosses
 /// 0 in the big move (the passive row's θ̈1 coefficient β3 (1 − cos θ2) vanishes
@@ -329,24 +330,45 @@ pub fn plan(
     torque_limit: Option<f64>,
     tuning: &PlanTuning,
 ) -> Result<Plan, PlanError> {
-    let points = guess.states.len();
-    if points < 2 || guess.torques.len() < points - 1 {
+    plan_from(model, c_f1, guess, guess, sample_time, torque_limit, tuning)
+}
+
+/// The plan of `model` towards `target` (the x*_k, τ*_k and f*_k of the cost),
+/// FDDP starting from the trajectory `first` (its states, the first of which is
+/// the plan's initial state, and its torques, cut to the limit): the target and
+/// the first trajectory have the same number of points. A recovery plans towards
+/// the rest it left, from a rollout of the law that caught the Pendubot.
+pub fn plan_from(
+    model: &Pendubot,
+    c_f1: f64,
+    target: &Reference,
+    first: &Reference,
+    sample_time: f64,
+    torque_limit: Option<f64>,
+    tuning: &PlanTuning,
+) -> Result<Plan, PlanError> {
+    let points = first.states.len();
+    let consistent = target.states.len() == points
+        && target.torques.len() >= points - 1
+        && first.torques.len() >= points - 1
+        && target.flat.len() == points;
+    if points < 2 || !consistent {
         return Err(PlanError::Guess(points));
     }
     let n = points - 1;
     let c_f = RowVector4::new(c_f1, 1.0, 0.0, 0.0);
     let p = Problem {
         model,
-        guess,
+        target,
         h: sample_time,
         limit: torque_limit,
         q: Matrix4::from_diagonal(&Vector4::from(tuning.q)) + c_f.transpose() * c_f * tuning.q_flat,
         tuning: *tuning,
     };
-    let xs = guess.states.clone();
-    // The guess's torques within the limit: its defects grow where they are cut,
+    let xs = first.states.clone();
+    // The first torques within the limit: the defects grow where they are cut,
     // which FDDP closes as it closes the friction's.
-    let us: Vec<f64> = guess.torques[..n].iter().map(|&u| u - p.excess(u)).collect();
+    let us: Vec<f64> = first.torques[..n].iter().map(|&u| u - p.excess(u)).collect();
     let defects = std::iter::once(Vector4::zeros())
         .chain((0..n).map(|k| vector(&p.step(&xs[k], us[k])) - vector(&xs[k + 1])))
         .collect();
@@ -403,8 +425,8 @@ pub fn plan(
         torques.push(u);
         states.push(next);
     }
-    // The last point keeps the guess's final torque (the rest's gravity torque).
-    torques.push(guess.torques.get(n).copied().unwrap_or(t.us[n - 1]));
+    // The last point keeps the target's final torque (the rest's gravity torque).
+    torques.push(target.torques.get(n).copied().unwrap_or(t.us[n - 1]));
     let steps = (0..=n)
         .map(|k| jacobians(model, &states[k], torques[k], sample_time, tuning.substeps))
         .collect();
@@ -413,7 +435,7 @@ pub fn plan(
         reference: Reference {
             states,
             torques,
-            flat: guess.flat.clone(),
+            flat: target.flat.clone(),
             residual: 0.0,
         },
         steps,
@@ -560,6 +582,43 @@ mod tests {
             blind > 0.05,
             "the frictionless inversion's tracker: max |e_f| {blind}"
         );
+    }
+
+    /// A plan for one friction is a warm start for another (`plan_from` with the
+    /// inversion as the target): feasible from its first iteration, it converges in
+    /// fewer iterations than the cold start from the inversion, to a cost within
+    /// 5 % of the cold start's (2 % above it for these two).
+    #[test]
+    fn a_plan_warm_starts_the_plan_of_another_friction() {
+        let (near, guess, c_f1) = problem(0.034);
+        let (told, ..) = problem(0.038);
+        let tuning = PlanTuning::default();
+        let first = plan(&near, c_f1, &guess, 1e-3, Some(5.5), &tuning).unwrap();
+        let warm = plan_from(&told, c_f1, &guess, &first.reference, 1e-3, Some(5.5), &tuning).unwrap();
+        let cold = plan(&told, c_f1, &guess, 1e-3, Some(5.5), &tuning).unwrap();
+        assert!(
+            warm.accepted < cold.accepted,
+            "{} against {}",
+            warm.accepted,
+            cold.accepted
+        );
+        assert!(
+            warm.cost < 1.05 * cold.cost,
+            "{} against {}",
+            warm.cost,
+            cold.cost
+        );
+        assert!(max_flat_error(&warm.reference, c_f1) < 0.01);
+    }
+
+    #[test]
+    fn a_target_of_another_length_is_refused() {
+        let (told, guess, c_f1) = problem(0.0);
+        let mut short = guess.clone();
+        short.states.pop();
+        short.flat.pop();
+        let e = plan_from(&told, c_f1, &short, &guess, 1e-3, None, &PlanTuning::default()).unwrap_err();
+        assert_eq!(e, PlanError::Guess(guess.states.len()));
     }
 
     #[test]

@@ -1,0 +1,222 @@
+//! The push recovery experiment of docs/FRICTION.md ("Planning through stick and
+//! slip"): the plan of `adrc::preview::plan` tracked along the schedule on the
+//! model it was told (joint-2 Coulomb friction c, exact angles, the paper's two
+//! pushes on link 2 at 22 s and 30 s), with a recovery after a push:
+//!
+//! 1. catch: when the estimated θ̇2 leaves the plan's by more than 0.3 rad/s, the
+//!    frictionless LQR of the final rest takes over for `catch` seconds;
+//! 2. replan: FDDP (`plan_from`) from the predicted state back to the rest over
+//!    `horizon` seconds, starting from a rollout of the catch law; the tracker then
+//!    follows that plan, and holds its last point.
+//!
+//! The estimator is the model itself with the told friction (RK4), corrected by the
+//! steady-state Kalman gain of the frictionless rest. Everything is computed at
+//! once (a replan takes seconds): an experiment, not a controller.
+//!
+//! ```text
+//! cargo run --release -p adrc --example plan_recovery -- C [CATCH_S] [HORIZON_S] [Q_FLAT]
+//! ```
+
+use std::f64::consts::FRAC_PI_2;
+
+use adrc::model::{rk4, Friction, Pendubot, State};
+use adrc::preview::{
+    plan, plan_from, stable_inversion, PlanTuning, PreviewLqr, PreviewTuning, Reference, TrackerSpec,
+};
+use adrc::riccati::{dare, kalman_gain};
+use nalgebra::{DMatrix, DVector, Matrix4, RowVector4, Vector4};
+
+const TS: f64 = 1e-3;
+const LIMIT: f64 = 5.5;
+/// |θ̂̇2 − θ̇2*| beyond which the catch law takes over (rad/s).
+const SLIP: f64 = 0.3;
+
+/// The third-order hold of the tangent (as the preview tracker's).
+fn hold(a: &Matrix4<f64>, b: &Vector4<f64>) -> (Matrix4<f64>, Vector4<f64>) {
+    let ah = a * TS;
+    let ah2 = ah * ah;
+    let phi = Matrix4::identity() + ah + ah2 / 2.0 + ah2 * ah / 6.0;
+    (phi, (Matrix4::identity() + ah / 2.0 + ah2 / 6.0) * b * TS)
+}
+
+fn deviation(x: &[f64], from: &State) -> Vector4<f64> {
+    Vector4::new(x[0] - from[0], x[1] - from[1], x[2] - from[2], x[3] - from[3])
+}
+
+fn main() {
+    let arg = |i: usize, default: f64| {
+        std::env::args()
+            .nth(i)
+            .map_or(default, |s| s.parse().expect("a number"))
+    };
+    let (c, catch_s, horizon, q_flat) = (arg(1, 0.0038), arg(2, 2.0), arg(3, 6.0), arg(4, 10.0));
+    let params = adrc::PhysicalParams::default();
+    let schedule = adrc::Schedule::paper(&params.betas());
+    let smooth = Friction {
+        coulomb_velocity: 0.01,
+        ..Friction::default()
+    };
+    let friction = Friction {
+        coulomb: [0.0, c],
+        ..smooth
+    };
+    let (told, frictionless) = (Pendubot::new(&params, friction), Pendubot::new(&params, smooth));
+    let c_f1 = adrc::Linearization::new(&params)
+        .unwrap()
+        .flat_theta1_coefficient();
+    let tuning = PreviewTuning::default();
+    let spec = TrackerSpec {
+        model: &params,
+        friction,
+        schedule: &schedule,
+        sample_time: TS,
+        horizon: 25.0,
+        torque_limit: Some(LIMIT),
+        tuning: &tuning,
+    };
+    let guess = stable_inversion(&params, smooth, &schedule, TS, 25.0).unwrap();
+    let schedule_plan = plan(&told, c_f1, &guess, TS, Some(LIMIT), &PlanTuning::default()).unwrap();
+    let r = &schedule_plan.reference;
+    let (rest, rest_tau, rest_flat) = (
+        *r.states.last().unwrap(),
+        *r.torques.last().unwrap(),
+        *r.flat.last().unwrap(),
+    );
+    let mut tracker = PreviewLqr::along(&spec, schedule_plan).unwrap();
+    let mut origin = 0u64;
+
+    // The catch law and the estimator's gain, from the frictionless rest.
+    let (phi, psi) = {
+        let (a, b) = frictionless.jacobian(&rest, rest_tau);
+        hold(&a, &b)
+    };
+    let c_f = RowVector4::new(c_f1, 1.0, 0.0, 0.0);
+    let q = Matrix4::from_diagonal(&Vector4::from(tuning.q)) + c_f.transpose() * c_f * tuning.q_flat;
+    let catch_gain = {
+        let to_d = |m: &Matrix4<f64>| DMatrix::from_fn(4, 4, |i, j| m[(i, j)]);
+        let p = dare(
+            &to_d(&phi),
+            &DMatrix::from_fn(4, 1, |i, _| psi[i]),
+            &to_d(&q),
+            &DMatrix::from_element(1, 1, tuning.r),
+        )
+        .unwrap();
+        let p = Matrix4::from_fn(|i, j| p[(i, j)]);
+        psi.transpose() * p * phi / (tuning.r + (psi.transpose() * p * psi)[0])
+    };
+    let catch_law =
+        |x: &[f64], d1: f64| (rest_tau - (catch_gain * deviation(x, &rest))[0] - d1).clamp(-LIMIT, LIMIT);
+    let estimator_gain = {
+        let a = DMatrix::from_fn(5, 5, |i, j| match (i < 4, j < 4) {
+            (true, true) => phi[(i, j)],
+            (true, false) => psi[i],
+            (false, false) => 1.0,
+            (false, true) => 0.0,
+        });
+        let c = DMatrix::from_row_slice(2, 5, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+        let qo = DMatrix::from_diagonal(&DVector::from_vec(vec![
+            0.0,
+            0.0,
+            tuning.qo_rate,
+            tuning.qo_rate,
+            tuning.qo_torque,
+        ]));
+        kalman_gain(&a, &c, &qo, &(DMatrix::identity(2, 2) * tuning.ro_angle)).unwrap()
+    };
+
+    let mut x = guess.states[0];
+    let mut estimate = [x[0], x[1], 0.0, 0.0, 0.0];
+    let mut max_ef = [0.0f64; 3];
+    let mut catching_since = None;
+    for k in 0..50_000u64 {
+        let t = k as f64 * TS;
+        let innovation = [x[0] - estimate[0], x[1] - estimate[1]];
+        for (i, e) in estimate.iter_mut().enumerate() {
+            *e += estimator_gain[(i, 0)] * innovation[0] + estimator_gain[(i, 1)] * innovation[1];
+        }
+        let kk = k - origin;
+        let reference = tracker.reference();
+        let x_ref = reference.states[reference.index(kk)];
+        let dx = deviation(&estimate, &x_ref);
+        let x_hat = [dx[0], dx[1], dx[2], dx[3], estimate[4]];
+        // The estimate is the tracker's corrected estimate: no innovation left.
+        let at = adrc::Measurement {
+            theta1: estimate[0],
+            theta2: estimate[1],
+        };
+        let (sample, _) = tracker.prepare(kk, &x_hat, at).unwrap();
+        let mut tau = sample.tau1;
+        if catching_since.is_none() && dx[3].abs() > SLIP {
+            catching_since = Some(k);
+            println!("{t:.3} s: slip, caught");
+        }
+        if let Some(since) = catching_since {
+            tau = catch_law(&estimate, estimate[4]);
+            if (k - since) as f64 * TS >= catch_s {
+                let mut start = [estimate[0], estimate[1], estimate[2], estimate[3]];
+                rk4(&told, &mut start, tau + estimate[4], 0.0, TS, 2);
+                let n = (horizon / TS).round() as usize;
+                let target = Reference {
+                    states: vec![rest; n + 1],
+                    torques: vec![rest_tau; n + 1],
+                    flat: vec![rest_flat; n + 1],
+                    residual: 0.0,
+                };
+                let mut first = Reference {
+                    states: vec![start],
+                    torques: Vec::with_capacity(n + 1),
+                    ..target.clone()
+                };
+                let mut z = start;
+                for _ in 0..n {
+                    let u = catch_law(&z, 0.0);
+                    rk4(&told, &mut z, u, 0.0, TS, 2);
+                    first.states.push(z);
+                    first.torques.push(u);
+                }
+                first.torques.push(rest_tau);
+                let recovery_tuning = PlanTuning {
+                    q_flat,
+                    ..PlanTuning::default()
+                };
+                let recovery =
+                    plan_from(&told, c_f1, &target, &first, TS, Some(LIMIT), &recovery_tuning).unwrap();
+                println!("{t:.3} s: replanned over {horizon} s, cost {:.1}", recovery.cost);
+                tracker = PreviewLqr::along(&spec, recovery).unwrap();
+                origin = k + 1;
+                catching_since = None;
+            }
+        }
+        let mut predicted = [estimate[0], estimate[1], estimate[2], estimate[3]];
+        rk4(&told, &mut predicted, tau + estimate[4], 0.0, TS, 2);
+        estimate = [
+            predicted[0],
+            predicted[1],
+            predicted[2],
+            predicted[3],
+            estimate[4],
+        ];
+        let push = if (22.0..22.2).contains(&t) {
+            0.05
+        } else if (30.0..30.2).contains(&t) {
+            -0.05
+        } else {
+            0.0
+        };
+        let e_f = (c_f1 * (x[0] - FRAC_PI_2) + x[1] - sample.flat_reference).abs();
+        let window = usize::from(t >= 22.0);
+        max_ef[window] = max_ef[window].max(e_f);
+        if t >= 45.0 {
+            max_ef[2] = max_ef[2].max(e_f);
+        }
+        rk4(&told, &mut x, tau, push, TS, 4);
+        if (x[0] - FRAC_PI_2).abs() >= FRAC_PI_2 || x[1].abs() >= FRAC_PI_2 {
+            println!("c = {c}: fell at {:.3} s", t + TS);
+            return;
+        }
+    }
+    println!(
+        "c = {c}: max |e_f| before 22 s {:.4}, from 22 s {:.4}, last 5 s {:.4} rad; final rates {:.4}, {:.4} rad/s",
+        max_ef[0], max_ef[1], max_ef[2], x[2], x[3]
+    );
+}
