@@ -1,20 +1,27 @@
-//! The push recovery experiment of docs/FRICTION.md ("Planning through stick and
-//! slip"): the plan of `adrc::preview::plan` tracked along the schedule on the
-//! model it was told (joint-2 Coulomb friction c, exact angles, the paper's two
-//! pushes on link 2 at 22 s and 30 s), with a recovery after a push:
+//! The push recovery experiments of docs/FRICTION.md ("Catching and replanning
+//! after a push"): the plan of `adrc::preview::plan` tracked along the schedule on
+//! the model it was told (joint-2 Coulomb friction c, exact angles, the paper's two
+//! pushes on link 2 at 22 s and 30 s), with a recovery when the estimated θ̇2
+//! leaves the tracked plan's by more than 0.3 rad/s:
 //!
-//! 1. catch: when the estimated θ̇2 leaves the plan's by more than 0.3 rad/s, the
-//!    frictionless LQR of the final rest takes over for `catch` seconds;
-//! 2. replan: FDDP (`plan_from`) from the predicted state back to the rest over
-//!    `horizon` seconds, starting from a rollout of the catch law; the tracker then
-//!    follows that plan, and holds its last point.
+//! 1. catch: the frictionless LQR of the final rest holds the Pendubot for
+//!    `CATCH_S` seconds (0: no catch);
+//! 2. replan: FDDP (`plan_from`) from the predicted next state back to the rest over
+//!    `HORIZON_S` seconds, `ITERATIONS` at most, starting from a rollout of the
+//!    catch law (or, when replanning, from the last plan's remainder, and from the
+//!    catch law's rollout if that fails); the tracker
+//!    then follows that plan, and holds its last point;
+//! 3. with `EVERY_S` > 0 it replans every `EVERY_S` seconds (a receding horizon)
+//!    until the estimate is within 0.003 of the rest; with 0, once.
 //!
 //! The estimator is the model itself with the told friction (RK4), corrected by the
-//! steady-state Kalman gain of the frictionless rest. Everything is computed at
-//! once (a replan takes seconds): an experiment, not a controller.
+//! steady-state Kalman gain of the frictionless rest. Every plan is computed at
+//! once (seconds each): an experiment, not a controller.
 //!
 //! ```text
-//! cargo run --release -p adrc --example plan_recovery -- C [CATCH_S] [HORIZON_S] [Q_FLAT]
+//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT]
+//! cargo run --release -p adrc --example plan_recovery -- 0.0152 2 6 0      # catch, then one plan
+//! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1    # receding horizon
 //! ```
 
 use std::f64::consts::FRAC_PI_2;
@@ -30,6 +37,8 @@ const TS: f64 = 1e-3;
 const LIMIT: f64 = 5.5;
 /// |θ̂̇2 − θ̇2*| beyond which the catch law takes over (rad/s).
 const SLIP: f64 = 0.3;
+/// max |x̂ − x_rest| below which the receding horizon stops.
+const SETTLED: f64 = 0.003;
 
 /// The third-order hold of the tangent (as the preview tracker's).
 fn hold(a: &Matrix4<f64>, b: &Vector4<f64>) -> (Matrix4<f64>, Vector4<f64>) {
@@ -49,7 +58,14 @@ fn main() {
             .nth(i)
             .map_or(default, |s| s.parse().expect("a number"))
     };
-    let (c, catch_s, horizon, q_flat) = (arg(1, 0.0038), arg(2, 2.0), arg(3, 6.0), arg(4, 10.0));
+    let (c, catch_s, horizon, every) = (arg(1, 0.0038), arg(2, 2.0), arg(3, 6.0), arg(4, 0.0));
+    let recovery_tuning = PlanTuning {
+        iterations: arg(5, 100.0) as usize,
+        q_flat: arg(6, 10.0),
+        ..PlanTuning::default()
+    };
+    let every = (every / TS).round() as u64;
+    let catch = (catch_s / TS).round() as u64;
     let params = adrc::PhysicalParams::default();
     let schedule = adrc::Schedule::paper(&params.betas());
     let smooth = Friction {
@@ -127,7 +143,9 @@ fn main() {
     let mut x = guess.states[0];
     let mut estimate = [x[0], x[1], 0.0, 0.0, 0.0];
     let mut max_ef = [0.0f64; 3];
-    let mut catching_since = None;
+    // The sample the recovery began at, and the plan it follows (None: catching).
+    let mut recovery: Option<(u64, Option<Reference>)> = None;
+    let mut replans = 0;
     for k in 0..50_000u64 {
         let t = k as f64 * TS;
         let innovation = [x[0] - estimate[0], x[1] - estimate[1]];
@@ -146,13 +164,19 @@ fn main() {
         };
         let (sample, _) = tracker.prepare(kk, &x_hat, at).unwrap();
         let mut tau = sample.tau1;
-        if catching_since.is_none() && dx[3].abs() > SLIP {
-            catching_since = Some(k);
-            println!("{t:.3} s: slip, caught");
+        if recovery.is_none() && dx[3].abs() > SLIP {
+            recovery = Some((k, None));
+            println!("{t:.3} s: slip");
         }
-        if let Some(since) = catching_since {
-            tau = catch_law(&estimate, estimate[4]);
-            if (k - since) as f64 * TS >= catch_s {
+        if let Some((since, last)) = recovery.take() {
+            let elapsed = k - since;
+            // Until the first plan of the recovery, the catch law.
+            if last.is_none() {
+                tau = catch_law(&estimate, estimate[4]);
+            }
+            let due = elapsed >= catch && (last.is_none() || (every > 0 && (elapsed - catch) % every == 0));
+            recovery = Some((since, last));
+            if due {
                 let mut start = [estimate[0], estimate[1], estimate[2], estimate[3]];
                 rk4(&told, &mut start, tau + estimate[4], 0.0, TS, 2);
                 let n = (horizon / TS).round() as usize;
@@ -167,24 +191,43 @@ fn main() {
                     torques: Vec::with_capacity(n + 1),
                     ..target.clone()
                 };
+                // A rollout of the catch law.
+                let mut cold = first.clone();
                 let mut z = start;
                 for _ in 0..n {
                     let u = catch_law(&z, 0.0);
                     rk4(&told, &mut z, u, 0.0, TS, 2);
-                    first.states.push(z);
-                    first.torques.push(u);
+                    cold.states.push(z);
+                    cold.torques.push(u);
                 }
-                first.torques.push(rest_tau);
-                let recovery_tuning = PlanTuning {
-                    q_flat,
-                    ..PlanTuning::default()
+                cold.torques.push(rest_tau);
+                let planned = match recovery.as_ref().and_then(|(_, last)| last.as_ref()) {
+                    // Warm: the last plan's remainder, its end held; cold if that fails.
+                    Some(last) => {
+                        let j = (k + 1 - origin) as usize;
+                        let at = |i: usize| (j + i).min(last.states.len() - 1);
+                        first.states.extend((1..=n).map(|i| last.states[at(i)]));
+                        first.torques.extend((0..=n).map(|i| last.torques[at(i)]));
+                        plan_from(&told, c_f1, &target, &first, TS, Some(LIMIT), &recovery_tuning).or_else(
+                            |_| plan_from(&told, c_f1, &target, &cold, TS, Some(LIMIT), &recovery_tuning),
+                        )
+                    }
+                    None => plan_from(&told, c_f1, &target, &cold, TS, Some(LIMIT), &recovery_tuning),
                 };
-                let recovery =
-                    plan_from(&told, c_f1, &target, &first, TS, Some(LIMIT), &recovery_tuning).unwrap();
-                println!("{t:.3} s: replanned over {horizon} s, cost {:.1}", recovery.cost);
-                tracker = PreviewLqr::along(&spec, recovery).unwrap();
-                origin = k + 1;
-                catching_since = None;
+                replans += 1;
+                match planned {
+                    Ok(p) => {
+                        if every == 0 || replans % 10 == 1 {
+                            println!("{t:.3} s: plan {replans} over {horizon} s, cost {:.1}", p.cost);
+                        }
+                        let settled = deviation(&estimate, &rest).amax() < SETTLED;
+                        recovery = (every > 0 && !settled).then(|| (since, Some(p.reference.clone())));
+                        tracker = PreviewLqr::along(&spec, p).unwrap();
+                        origin = k + 1;
+                    }
+                    // The current law goes on; the next replan tries again.
+                    Err(e) => println!("{t:.3} s: plan {replans} failed: {e}"),
+                }
             }
         }
         let mut predicted = [estimate[0], estimate[1], estimate[2], estimate[3]];
@@ -216,7 +259,7 @@ fn main() {
         }
     }
     println!(
-        "c = {c}: max |e_f| before 22 s {:.4}, from 22 s {:.4}, last 5 s {:.4} rad; final rates {:.4}, {:.4} rad/s",
+        "c = {c}, {replans} plans: max |e_f| before 22 s {:.4}, from 22 s {:.4}, last 5 s {:.4} rad; final rates {:.4}, {:.4} rad/s",
         max_ef[0], max_ef[1], max_ef[2], x[2], x[3]
     );
 }
