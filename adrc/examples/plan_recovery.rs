@@ -12,23 +12,27 @@
 //!    catch law's rollout if that fails); the tracker
 //!    then follows that plan, and holds its last point;
 //! 3. with `EVERY_S` > 0 it replans every `EVERY_S` seconds (a receding horizon)
-//!    until the estimate is within 0.003 of the rest; with 0, once.
+//!    until the estimate is within 0.003 of the rest; with 0, once;
+//! 4. with `Q_PUSH` > 0 the estimator also estimates a torque d2 on joint 2 (a
+//!    random walk of that process noise), and each replan holds it over its
+//!    horizon (`Planner::joint2_torque`).
 //!
 //! The estimator is the model itself with the told friction (RK4), corrected by the
 //! steady-state Kalman gain of the frictionless rest. Every plan is computed at
 //! once (seconds each): an experiment, not a controller.
 //!
 //! ```text
-//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT]
+//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH]
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 2 6 0      # catch, then one plan
-//! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1    # receding horizon
+//! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20        # receding horizon
+//! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20 10 1e-3 # and d2
 //! ```
 
 use std::f64::consts::FRAC_PI_2;
 
 use adrc::model::{rk4, Friction, Pendubot, State};
 use adrc::preview::{
-    plan, plan_from, stable_inversion, PlanTuning, PreviewLqr, PreviewTuning, Reference, TrackerSpec,
+    stable_inversion, PlanTuning, Planner, PreviewLqr, PreviewTuning, Reference, TrackerSpec,
 };
 use adrc::riccati::{dare, kalman_gain};
 use nalgebra::{DMatrix, DVector, Matrix4, RowVector4, Vector4};
@@ -64,6 +68,7 @@ fn main() {
         q_flat: arg(6, 10.0),
         ..PlanTuning::default()
     };
+    let q_push = arg(7, 0.0);
     let every = (every / TS).round() as u64;
     let catch = (catch_s / TS).round() as u64;
     let params = adrc::PhysicalParams::default();
@@ -91,7 +96,7 @@ fn main() {
         tuning: &tuning,
     };
     let guess = stable_inversion(&params, smooth, &schedule, TS, 25.0).unwrap();
-    let schedule_plan = plan(&told, c_f1, &guess, TS, Some(LIMIT), &PlanTuning::default()).unwrap();
+    let schedule_plan = Planner::new(&told, c_f1, TS, Some(LIMIT)).plan(&guess).unwrap();
     let r = &schedule_plan.reference;
     let (rest, rest_tau, rest_flat) = (
         *r.states.last().unwrap(),
@@ -122,26 +127,35 @@ fn main() {
     };
     let catch_law =
         |x: &[f64], d1: f64| (rest_tau - (catch_gain * deviation(x, &rest))[0] - d1).clamp(-LIMIT, LIMIT);
+    // The estimator on [x; d1; d2], d2 a torque on joint 2 (a push), each a random
+    // walk; with Q_PUSH = 0 the estimate of d2 stays 0.
+    let psi2 = {
+        let (mut pushed, mut still) = (rest, rest);
+        rk4(&frictionless, &mut pushed, rest_tau, 1.0, TS, 2);
+        rk4(&frictionless, &mut still, rest_tau, 0.0, TS, 2);
+        deviation(&pushed, &still)
+    };
     let estimator_gain = {
-        let a = DMatrix::from_fn(5, 5, |i, j| match (i < 4, j < 4) {
-            (true, true) => phi[(i, j)],
-            (true, false) => psi[i],
-            (false, false) => 1.0,
-            (false, true) => 0.0,
+        let a = DMatrix::from_fn(6, 6, |i, j| match (i < 4, j) {
+            (true, 0..=3) => phi[(i, j)],
+            (true, 4) => psi[i],
+            (true, _) => psi2[i],
+            (false, _) => f64::from(u8::from(i == j)),
         });
-        let c = DMatrix::from_row_slice(2, 5, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+        let c = DMatrix::from_fn(2, 6, |i, j| f64::from(u8::from(i == j)));
         let qo = DMatrix::from_diagonal(&DVector::from_vec(vec![
             0.0,
             0.0,
             tuning.qo_rate,
             tuning.qo_rate,
             tuning.qo_torque,
+            q_push,
         ]));
         kalman_gain(&a, &c, &qo, &(DMatrix::identity(2, 2) * tuning.ro_angle)).unwrap()
     };
 
     let mut x = guess.states[0];
-    let mut estimate = [x[0], x[1], 0.0, 0.0, 0.0];
+    let mut estimate = [x[0], x[1], 0.0, 0.0, 0.0, 0.0];
     let mut max_ef = [0.0f64; 3];
     // The sample the recovery began at, and the plan it follows (None: catching).
     let mut recovery: Option<(u64, Option<Reference>)> = None;
@@ -178,7 +192,12 @@ fn main() {
             recovery = Some((since, last));
             if due {
                 let mut start = [estimate[0], estimate[1], estimate[2], estimate[3]];
-                rk4(&told, &mut start, tau + estimate[4], 0.0, TS, 2);
+                rk4(&told, &mut start, tau + estimate[4], estimate[5], TS, 2);
+                let planner = Planner {
+                    joint2_torque: estimate[5],
+                    tuning: recovery_tuning,
+                    ..Planner::new(&told, c_f1, TS, Some(LIMIT))
+                };
                 let n = (horizon / TS).round() as usize;
                 let target = Reference {
                     states: vec![rest; n + 1],
@@ -208,11 +227,11 @@ fn main() {
                         let at = |i: usize| (j + i).min(last.states.len() - 1);
                         first.states.extend((1..=n).map(|i| last.states[at(i)]));
                         first.torques.extend((0..=n).map(|i| last.torques[at(i)]));
-                        plan_from(&told, c_f1, &target, &first, TS, Some(LIMIT), &recovery_tuning).or_else(
-                            |_| plan_from(&told, c_f1, &target, &cold, TS, Some(LIMIT), &recovery_tuning),
-                        )
+                        planner
+                            .plan_from(&target, &first)
+                            .or_else(|_| planner.plan_from(&target, &cold))
                     }
-                    None => plan_from(&told, c_f1, &target, &cold, TS, Some(LIMIT), &recovery_tuning),
+                    None => planner.plan_from(&target, &cold),
                 };
                 replans += 1;
                 match planned {
@@ -231,13 +250,14 @@ fn main() {
             }
         }
         let mut predicted = [estimate[0], estimate[1], estimate[2], estimate[3]];
-        rk4(&told, &mut predicted, tau + estimate[4], 0.0, TS, 2);
+        rk4(&told, &mut predicted, tau + estimate[4], estimate[5], TS, 2);
         estimate = [
             predicted[0],
             predicted[1],
             predicted[2],
             predicted[3],
             estimate[4],
+            estimate[5],
         ];
         let push = if (22.0..22.2).contains(&t) {
             0.05

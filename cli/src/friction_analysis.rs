@@ -18,7 +18,7 @@ use plant::{Friction, Pendubot};
 use plotters::prelude::*;
 use serde_json::{json, Value};
 
-use adrc::preview::{PlanTuning, PreviewLqr, PreviewTuning, TrackerSpec, Tracking};
+use adrc::preview::{Planner, PreviewLqr, PreviewTuning, TrackerSpec, Tracking};
 use lockstep::ExperimentConfig;
 use rayon::prelude::*;
 
@@ -341,15 +341,9 @@ fn planned_run(
             .map_err(|e| e.to_string())?
             .flat_theta1_coefficient();
         let told = Pendubot::new(&cc.model, plant_friction);
-        let plan = adrc::preview::plan(
-            &told,
-            c_f1,
-            &guess,
-            cc.sample_time,
-            cc.torque_limit,
-            &PlanTuning::default(),
-        )
-        .map_err(|e| e.to_string())?;
+        let plan = Planner::new(&told, c_f1, cc.sample_time, cc.torque_limit)
+            .plan(&guess)
+            .map_err(|e| e.to_string())?;
         let r = &plan.reference;
         summary = Some(PlanSummary {
             cost: plan.cost,

@@ -9,7 +9,7 @@
 //!   rates and of a joint-1 torque disturbance (an ESO's extended state);
 //! - [`identify`]: the probe of the flat output in the first rest, and the
 //!   modulating-function estimate of the joint-2 viscous coefficient b from it;
-//! - [`mod@plan`]: the plan through stick and slip (FDDP) for a joint-2 Coulomb
+//! - [`plan`]: the plan through stick and slip (FDDP) for a joint-2 Coulomb
 //!   friction the tracker is told, which [`PreviewLqr::along`] tracks;
 //! - [`probing`]: the variant itself: the probe, then the tracker for b̂, built in
 //!   pieces so that no sample waits for it.
@@ -20,7 +20,7 @@ pub mod probing;
 pub mod tracker;
 
 pub use identify::{Probe, ViscousEstimator, WindowSums};
-pub use plan::{plan, plan_from, Plan, PlanError, PlanTuning};
+pub use plan::{Plan, PlanError, PlanTuning, Planner};
 pub use probing::{PreviewState, ProbingPreview};
 pub use tracker::{
     stable_inversion, Estimate, InversionJob, PreviewError, PreviewLqr, PreviewTuning, Reference, TrackerJob,

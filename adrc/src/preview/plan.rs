@@ -42,7 +42,7 @@
 //! # Limits
 //!
 //! - The planner is told the friction; nothing here estimates it.
-//! - A plan is computed at once ([`plan`]), not yet as a job in pieces as the
+//! - A plan is computed at once ([`Planner::plan`]), not yet as a job in pieces as the
 //!   stable inversion is: a 25 s plan takes 4 s to 13 s on the development machine
 //!   (about 0.12 s an iteration, 30 to 100 iterations), far beyond the budget of a
 //!   sample.
@@ -116,7 +116,7 @@ pub enum PlanError {
     NotFinite(usize),
 }
 
-/// A plan ([`plan`]).
+/// A plan ([`Planner::plan`]).
 #[derive(Debug, Clone)]
 pub struct Plan {
     /// The plan: states, torques and the schedule's f*; every state is the step of
@@ -132,33 +132,27 @@ pub struct Plan {
     pub accepted: usize,
 }
 
-/// F(x, τ1) (module docs).
-fn step(model: &Pendubot, x: &State, tau1: f64, h: f64, substeps: u32) -> State {
+/// F(x, τ1) (module docs), with the torque `tau2` on joint 2.
+fn step(model: &Pendubot, x: &State, tau1: f64, tau2: f64, h: f64, substeps: u32) -> State {
     let mut y = *x;
-    rk4(model, &mut y, tau1, 0.0, h, substeps);
+    rk4(model, &mut y, tau1, tau2, h, substeps);
     y
 }
 
 /// (A, B) of F at (x, τ1) by central differences.
-fn jacobians(model: &Pendubot, x: &State, tau1: f64, h: f64, substeps: u32) -> (Matrix4<f64>, Vector4<f64>) {
+fn jacobians(p: &Problem, x: &State, tau1: f64) -> (Matrix4<f64>, Vector4<f64>) {
     let e = JACOBIAN_STEP;
     let mut a = Matrix4::zeros();
     for j in 0..4 {
         let (mut up, mut down) = (*x, *x);
         up[j] += e;
         down[j] -= e;
-        let (fu, fd) = (
-            step(model, &up, tau1, h, substeps),
-            step(model, &down, tau1, h, substeps),
-        );
+        let (fu, fd) = (p.step(&up, tau1), p.step(&down, tau1));
         for i in 0..4 {
             a[(i, j)] = (fu[i] - fd[i]) / (2.0 * e);
         }
     }
-    let (fu, fd) = (
-        step(model, x, tau1 + e, h, substeps),
-        step(model, x, tau1 - e, h, substeps),
-    );
+    let (fu, fd) = (p.step(x, tau1 + e), p.step(x, tau1 - e));
     let b = Vector4::from_fn(|i, _| (fu[i] - fd[i]) / (2.0 * e));
     (a, b)
 }
@@ -169,22 +163,30 @@ fn vector(x: &State) -> Vector4<f64> {
 
 /// The problem of one plan: the model, the target and the weights.
 struct Problem<'a> {
-    model: &'a Pendubot,
+    planner: &'a Planner<'a>,
     target: &'a Reference,
-    h: f64,
-    limit: Option<f64>,
     q: Matrix4<f64>,
     tuning: PlanTuning,
 }
 
 impl Problem<'_> {
     fn step(&self, x: &State, tau1: f64) -> State {
-        step(self.model, x, tau1, self.h, self.tuning.substeps)
+        let p = self.planner;
+        step(
+            p.model,
+            x,
+            tau1,
+            p.joint2_torque,
+            p.sample_time,
+            self.tuning.substeps,
+        )
     }
 
     /// τ1 beyond the command limit: τ1 − sat τ1.
     fn excess(&self, tau1: f64) -> f64 {
-        self.limit.map_or(0.0, |l| tau1 - tau1.clamp(-l, l))
+        self.planner
+            .torque_limit
+            .map_or(0.0, |l| tau1 - tau1.clamp(-l, l))
     }
 
     fn deviation(&self, k: usize, x: &State) -> Vector4<f64> {
@@ -315,38 +317,62 @@ fn forward(p: &Problem, t: &Trajectory, pass: &Pass, alpha: f64) -> Option<Traje
     })
 }
 
-/// The plan of `model` (with the friction it is told) from `guess`, the
-/// frictionless stable inversion of the schedule at `sample_time` (module docs):
-/// [`plan_from`] with the guess as both target and first trajectory.
-/// `c_f1` is the flat output's θ1 coefficient (6). A τ1 beyond ±`torque_limit` is
-/// penalised (w_τ): the inversion's τ1 has a spike of some 180 N·m where θ2 crosses
-/// 0 in the big move (the passive row's θ̈1 coefficient β3 (1 − cos θ2) vanishes
-/// there), which the tracker's command limit would cut.
-pub fn plan(
-    model: &Pendubot,
-    c_f1: f64,
-    guess: &Reference,
-    sample_time: f64,
-    torque_limit: Option<f64>,
-    tuning: &PlanTuning,
-) -> Result<Plan, PlanError> {
-    plan_from(model, c_f1, guess, guess, sample_time, torque_limit, tuning)
+/// What plans are made with: the model with the friction it is told, the flat
+/// output, the sample time, the command limit, a joint-2 torque and the weights.
+#[derive(Debug, Clone, Copy)]
+pub struct Planner<'a> {
+    /// The model, with the joint friction the planner is told.
+    pub model: &'a Pendubot,
+    /// The flat output's θ1 coefficient c_f1 (6).
+    pub c_f1: f64,
+    /// The sample time (s).
+    pub sample_time: f64,
+    /// The command limit (N·m) beyond which τ1 is penalised (w_τ); `None`: none.
+    pub torque_limit: Option<f64>,
+    /// A torque on joint 2 (N·m) held over the whole plan: an estimate of a push
+    /// (0: none).
+    pub joint2_torque: f64,
+    /// The weights and iterations.
+    pub tuning: PlanTuning,
 }
 
-/// The plan of `model` towards `target` (the x*_k, τ*_k and f*_k of the cost),
-/// FDDP starting from the trajectory `first` (its states, the first of which is
-/// the plan's initial state, and its torques, cut to the limit): the target and
-/// the first trajectory have the same number of points. A recovery plans towards
-/// the rest it left, from a rollout of the law that caught the Pendubot.
-pub fn plan_from(
-    model: &Pendubot,
-    c_f1: f64,
-    target: &Reference,
-    first: &Reference,
-    sample_time: f64,
-    torque_limit: Option<f64>,
-    tuning: &PlanTuning,
-) -> Result<Plan, PlanError> {
+impl<'a> Planner<'a> {
+    /// A planner for `model` at `sample_time` with the default weights, no
+    /// joint-2 torque, and τ1 within ±`torque_limit`.
+    pub fn new(model: &'a Pendubot, c_f1: f64, sample_time: f64, torque_limit: Option<f64>) -> Self {
+        Self {
+            model,
+            c_f1,
+            sample_time,
+            torque_limit,
+            joint2_torque: 0.0,
+            tuning: PlanTuning::default(),
+        }
+    }
+
+    /// The plan from `guess`, the frictionless stable inversion of the schedule
+    /// (module docs): [`Self::plan_from`] with the guess as both target and first
+    /// trajectory. A τ1 beyond the limit is penalised: the inversion's τ1 has a spike
+    /// of some 180 N·m where θ2 crosses 0 in the big move (the passive row's θ̈1
+    /// coefficient β3 (1 − cos θ2) vanishes there), which the tracker's command limit
+    /// would cut.
+    pub fn plan(&self, guess: &Reference) -> Result<Plan, PlanError> {
+        self.plan_from(guess, guess)
+    }
+
+    /// The plan towards `target` (the x*_k, τ*_k and f*_k of the cost), FDDP
+    /// starting from the trajectory `first` (its states, the first of which is the
+    /// plan's initial state, and its torques, cut to the limit): the target and the
+    /// first trajectory have the same number of points. A recovery plans towards the
+    /// rest it left, from a rollout of the law that caught the Pendubot.
+    pub fn plan_from(&self, target: &Reference, first: &Reference) -> Result<Plan, PlanError> {
+        fddp(self, target, first)
+    }
+}
+
+/// [`Planner::plan_from`].
+fn fddp(planner: &Planner, target: &Reference, first: &Reference) -> Result<Plan, PlanError> {
+    let (c_f1, tuning) = (planner.c_f1, &planner.tuning);
     let points = first.states.len();
     let consistent = target.states.len() == points
         && target.torques.len() >= points - 1
@@ -358,10 +384,8 @@ pub fn plan_from(
     let n = points - 1;
     let c_f = RowVector4::new(c_f1, 1.0, 0.0, 0.0);
     let p = Problem {
-        model,
+        planner,
         target,
-        h: sample_time,
-        limit: torque_limit,
         q: Matrix4::from_diagonal(&Vector4::from(tuning.q)) + c_f.transpose() * c_f * tuning.q_flat,
         tuning: *tuning,
     };
@@ -378,9 +402,7 @@ pub fn plan_from(
     let mut accepted = 0;
     let mut last_pass = None;
     for _ in 0..tuning.iterations {
-        let steps: Vec<_> = (0..n)
-            .map(|k| jacobians(model, &t.xs[k], t.us[k], sample_time, tuning.substeps))
-            .collect();
+        let steps: Vec<_> = (0..n).map(|k| jacobians(&p, &t.xs[k], t.us[k])).collect();
         let Some(pass) = backward(&p, &t, &steps, mu) else {
             mu = (mu * 10.0).min(MU_MAX);
             continue;
@@ -427,9 +449,7 @@ pub fn plan_from(
     }
     // The last point keeps the target's final torque (the rest's gravity torque).
     torques.push(target.torques.get(n).copied().unwrap_or(t.us[n - 1]));
-    let steps = (0..=n)
-        .map(|k| jacobians(model, &states[k], torques[k], sample_time, tuning.substeps))
-        .collect();
+    let steps = (0..=n).map(|k| jacobians(&p, &states[k], torques[k])).collect();
     let cost = p.cost(&states, &torques[..n]);
     Ok(Plan {
         reference: Reference {
@@ -493,16 +513,16 @@ mod tests {
         let (told, guess, c_f1) = problem(0.038);
         let mut open_loop = guess.clone();
         for k in 0..guess.torques.len() - 1 {
-            open_loop.states[k + 1] = step(&told, &open_loop.states[k], guess.torques[k], 1e-3, 2);
+            open_loop.states[k + 1] = step(&told, &open_loop.states[k], guess.torques[k], 0.0, 1e-3, 2);
         }
         assert!(max_flat_error(&open_loop, c_f1) > 0.1);
-        let plan = plan(&told, c_f1, &guess, 1e-3, Some(5.5), &PlanTuning::default()).unwrap();
+        let plan = Planner::new(&told, c_f1, 1e-3, Some(5.5)).plan(&guess).unwrap();
         let r = &plan.reference;
         assert_eq!(r.states.len(), guess.states.len());
         assert_eq!(r.states[0], guess.states[0]);
         for k in 0..r.states.len() - 1 {
             assert_eq!(
-                step(&told, &r.states[k], r.torques[k], 1e-3, 2),
+                step(&told, &r.states[k], r.torques[k], 0.0, 1e-3, 2),
                 r.states[k + 1],
                 "k = {k}"
             );
@@ -520,7 +540,7 @@ mod tests {
     #[test]
     fn without_friction_the_plan_is_the_inversion() {
         let (told, guess, c_f1) = problem(0.0);
-        let plan = plan(&told, c_f1, &guess, 1e-3, Some(5.5), &PlanTuning::default()).unwrap();
+        let plan = Planner::new(&told, c_f1, 1e-3, Some(5.5)).plan(&guess).unwrap();
         let drift = plan
             .reference
             .states
@@ -567,7 +587,7 @@ mod tests {
             }
             worst
         };
-        let plan = plan(&told, c_f1, &guess, 1e-3, Some(5.5), &PlanTuning::default()).unwrap();
+        let plan = Planner::new(&told, c_f1, 1e-3, Some(5.5)).plan(&guess).unwrap();
         let along = run(PreviewLqr::along(&spec, plan).unwrap());
         assert!(along < 0.01, "along the plan: max |e_f| {along}");
         let unplanned = TrackerSpec {
@@ -592,10 +612,10 @@ mod tests {
     fn a_plan_warm_starts_the_plan_of_another_friction() {
         let (near, guess, c_f1) = problem(0.034);
         let (told, ..) = problem(0.038);
-        let tuning = PlanTuning::default();
-        let first = plan(&near, c_f1, &guess, 1e-3, Some(5.5), &tuning).unwrap();
-        let warm = plan_from(&told, c_f1, &guess, &first.reference, 1e-3, Some(5.5), &tuning).unwrap();
-        let cold = plan(&told, c_f1, &guess, 1e-3, Some(5.5), &tuning).unwrap();
+        let first = Planner::new(&near, c_f1, 1e-3, Some(5.5)).plan(&guess).unwrap();
+        let planner = Planner::new(&told, c_f1, 1e-3, Some(5.5));
+        let warm = planner.plan_from(&guess, &first.reference).unwrap();
+        let cold = planner.plan(&guess).unwrap();
         assert!(
             warm.accepted < cold.accepted,
             "{} against {}",
@@ -611,13 +631,46 @@ mod tests {
         assert!(max_flat_error(&warm.reference, c_f1) < 0.01);
     }
 
+    /// A torque held on joint 2 (an estimated push; 0.002 N·m here) is part of the
+    /// plan's model: every point is the step of the one before under it, and the plan
+    /// still holds f within 0.01 rad, with a τ1 other than the plan without it.
+    #[test]
+    fn a_joint_2_torque_is_planned_for() {
+        let (told, guess, c_f1) = problem(0.038);
+        let planner = Planner {
+            joint2_torque: 0.002,
+            ..Planner::new(&told, c_f1, 1e-3, Some(5.5))
+        };
+        let pushed = planner.plan(&guess).unwrap();
+        let r = &pushed.reference;
+        for k in 0..r.states.len() - 1 {
+            assert_eq!(
+                step(&told, &r.states[k], r.torques[k], 0.002, 1e-3, 2),
+                r.states[k + 1],
+                "k = {k}"
+            );
+        }
+        let error = max_flat_error(r, c_f1);
+        assert!(error < 0.01, "max |e_f| of the plan {error}");
+        let still = Planner::new(&told, c_f1, 1e-3, Some(5.5)).plan(&guess).unwrap();
+        let apart = r
+            .torques
+            .iter()
+            .zip(&still.reference.torques)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(apart > 1e-3, "max |Δτ1| {apart}");
+    }
+
     #[test]
     fn a_target_of_another_length_is_refused() {
         let (told, guess, c_f1) = problem(0.0);
         let mut short = guess.clone();
         short.states.pop();
         short.flat.pop();
-        let e = plan_from(&told, c_f1, &short, &guess, 1e-3, None, &PlanTuning::default()).unwrap_err();
+        let e = Planner::new(&told, c_f1, 1e-3, None)
+            .plan_from(&short, &guess)
+            .unwrap_err();
         assert_eq!(e, PlanError::Guess(guess.states.len()));
     }
 
@@ -626,7 +679,7 @@ mod tests {
         let (told, mut guess, c_f1) = problem(0.0);
         guess.states.truncate(1);
         assert_eq!(
-            plan(&told, c_f1, &guess, 1e-3, None, &PlanTuning::default()).unwrap_err(),
+            Planner::new(&told, c_f1, 1e-3, None).plan(&guess).unwrap_err(),
             PlanError::Guess(1)
         );
     }
