@@ -495,6 +495,17 @@ mod tests {
         (told, guess, c_f1)
     }
 
+    /// Every point of `r` is the step of the one before under the joint-2 torque
+    /// `tau2`, to the bit, and `r` holds f within 0.01 rad of f*.
+    fn assert_holds_f_as_a_rollout(told: &Pendubot, r: &Reference, tau2: f64, c_f1: f64) {
+        for k in 0..r.states.len() - 1 {
+            let next = step(told, &r.states[k], r.torques[k], tau2, 1e-3, 2);
+            assert_eq!(next, r.states[k + 1], "k = {k}");
+        }
+        let error = max_flat_error(r, c_f1);
+        assert!(error < 0.01, "max |e_f| of the plan {error}");
+    }
+
     fn max_flat_error(r: &Reference, c_f1: f64) -> f64 {
         r.states
             .iter()
@@ -520,15 +531,7 @@ mod tests {
         let r = &plan.reference;
         assert_eq!(r.states.len(), guess.states.len());
         assert_eq!(r.states[0], guess.states[0]);
-        for k in 0..r.states.len() - 1 {
-            assert_eq!(
-                step(&told, &r.states[k], r.torques[k], 0.0, 1e-3, 2),
-                r.states[k + 1],
-                "k = {k}"
-            );
-        }
-        let error = max_flat_error(r, c_f1);
-        assert!(error < 0.01, "max |e_f| of the plan {error}");
+        assert_holds_f_as_a_rollout(&told, r, 0.0, c_f1);
         let tau = r.torques.iter().fold(0.0, |m: f64, t| m.max(t.abs()));
         assert!(tau < 5.6, "max |τ1| of the plan {tau}");
         assert_eq!(plan.steps.len(), r.states.len());
@@ -643,15 +646,7 @@ mod tests {
         };
         let pushed = planner.plan(&guess).unwrap();
         let r = &pushed.reference;
-        for k in 0..r.states.len() - 1 {
-            assert_eq!(
-                step(&told, &r.states[k], r.torques[k], 0.002, 1e-3, 2),
-                r.states[k + 1],
-                "k = {k}"
-            );
-        }
-        let error = max_flat_error(r, c_f1);
-        assert!(error < 0.01, "max |e_f| of the plan {error}");
+        assert_holds_f_as_a_rollout(&told, r, 0.002, c_f1);
         let still = Planner::new(&told, c_f1, 1e-3, Some(5.5)).plan(&guess).unwrap();
         let apart = r
             .torques
