@@ -8,12 +8,14 @@
 //!
 //! # Equations
 //!
-//! **Step.** F(x, τ1): `substeps` RK4 steps of (1) over T_s with τ1 held
-//! ([`crate::model::rk4`]), the model's joint friction included. Its Jacobians
+//! **Step.** F(x, τ1): `substeps` RK4 steps of (1) over T_s with τ1 and the
+//! planner's joint-2 torque held ([`crate::model::rk4`]), the model's joint friction
+//! included. Its Jacobians
 //! A_k = ∂F/∂x, B_k = ∂F/∂τ1 by central differences of F (step [`JACOBIAN_STEP`]).
 //!
-//! **Cost.** Around the first guess (x*_k, τ*_k), the frictionless stable inversion
-//! ([`super::stable_inversion`]), which holds f on f*:
+//! **Cost.** Around a target (x*_k, τ*_k): for the schedule, the frictionless stable
+//! inversion ([`super::stable_inversion`]), which holds f on f*; for a recovery, the
+//! rest to return to:
 //!
 //! ```text
 //! J = Σ_{k<N} [δx_kᵀ Q δx_k + r δτ_k² + w_τ (τ_k − sat τ_k)²] + w_N |δx_N|²,
@@ -23,7 +25,8 @@
 //! δx = x − x*, δτ = τ1 − τ*: c_f δx is the flat output's tracking error e_f, and
 //! sat the command limit.
 //!
-//! **FDDP.** The guess is infeasible with friction: its defects
+//! **FDDP.** The first trajectory (for the schedule, the inversion) is infeasible
+//! with friction: its defects
 //! f̄_{k+1} = F(x_k, τ_k) − x_{k+1} are not zero. The backward pass carries them,
 //! V'_x = V_x + V_xx f̄_{k+1}; with Q_x = l_x + Aᵀ V'_x, Q_u = l_u + Bᵀ V'_x,
 //! Q_xx = l_xx + Aᵀ V_xx A, Q_ux = Bᵀ V_xx A, Q_uu = l_uu + Bᵀ V_xx B + μ, the step
@@ -46,8 +49,9 @@
 //!   stable inversion is: a 25 s plan takes 4 s to 13 s on the development machine
 //!   (about 0.12 s an iteration, 30 to 100 iterations), far beyond the budget of a
 //!   sample.
-//! - It plans the schedule, not a recovery: a push that makes joint 2 slip where
-//!   the plan has it stuck is left to the tracker (docs/FRICTION.md).
+//! - A push that makes joint 2 slide where the plan has it stuck is left to the
+//!   tracker; recoveries that replan ([`Planner::plan_from`]) are an experiment
+//!   (`adrc/examples/plan_recovery.rs`, docs/FRICTION.md).
 
 use nalgebra::{Matrix4, RowVector4, Vector4};
 
