@@ -1,0 +1,44 @@
+//! The plan through stick and slip (`adrc::preview::Planner`, default weights): the
+//! schedule's first move (6 s, 6 000 samples) with 0.038 N·m of Coulomb friction on
+//! joint 2, from the frictionless inversion, to convergence. The work is the same at
+//! every run (the plan is deterministic); the bench prints the iterations it takes.
+
+use std::hint::black_box;
+
+use adrc::model::{Friction, Pendubot};
+use adrc::preview::{stable_inversion, Planner};
+use adrc::{Linearization, PhysicalParams, Schedule};
+use criterion::{criterion_group, criterion_main, Criterion};
+
+fn plan(c: &mut Criterion) {
+    let params = PhysicalParams::default();
+    let schedule = Schedule::paper(&params.betas());
+    let smooth = Friction {
+        coulomb_velocity: 0.01,
+        ..Friction::default()
+    };
+    let guess = stable_inversion(&params, smooth, &schedule, 1e-3, 6.0).unwrap();
+    let told = Pendubot::new(
+        &params,
+        Friction {
+            coulomb: [0.0, 0.038],
+            ..smooth
+        },
+    );
+    let c_f1 = Linearization::new(&params).unwrap().flat_theta1_coefficient();
+    let planner = Planner::new(&told, c_f1, 1e-3, Some(5.5));
+    let once = planner.plan(&guess).unwrap();
+    println!(
+        "the plan: {} accepted FDDP iterations (at most {})",
+        once.accepted, planner.tuning.iterations
+    );
+    let mut group = c.benchmark_group("plan");
+    group.sample_size(10);
+    group.bench_function("first move, 6 000 samples, coulomb 0.038", |b| {
+        b.iter(|| black_box(planner.plan(black_box(&guess)).unwrap()))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, plan);
+criterion_main!(benches);
