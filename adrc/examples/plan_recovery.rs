@@ -31,11 +31,12 @@
 use std::f64::consts::FRAC_PI_2;
 
 use adrc::model::{rk4, Friction, Pendubot, State};
+use adrc::preview::tracker::{hold, state_weight};
 use adrc::preview::{
     stable_inversion, PlanTuning, Planner, PreviewLqr, PreviewTuning, Reference, TrackerSpec,
 };
 use adrc::riccati::{dare, kalman_gain};
-use nalgebra::{DMatrix, DVector, Matrix4, RowVector4, Vector4};
+use nalgebra::{DMatrix, DVector, Matrix4, Vector4};
 
 const TS: f64 = 1e-3;
 const LIMIT: f64 = 5.5;
@@ -43,14 +44,6 @@ const LIMIT: f64 = 5.5;
 const SLIP: f64 = 0.3;
 /// max |x̂ − x_rest| below which the receding horizon stops.
 const SETTLED: f64 = 0.003;
-
-/// The third-order hold of the tangent (as the preview tracker's).
-fn hold(a: &Matrix4<f64>, b: &Vector4<f64>) -> (Matrix4<f64>, Vector4<f64>) {
-    let ah = a * TS;
-    let ah2 = ah * ah;
-    let phi = Matrix4::identity() + ah + ah2 / 2.0 + ah2 * ah / 6.0;
-    (phi, (Matrix4::identity() + ah / 2.0 + ah2 / 6.0) * b * TS)
-}
 
 fn deviation(x: &[f64], from: &State) -> Vector4<f64> {
     Vector4::new(x[0] - from[0], x[1] - from[1], x[2] - from[2], x[3] - from[3])
@@ -109,10 +102,9 @@ fn main() {
     // The catch law and the estimator's gain, from the frictionless rest.
     let (phi, psi) = {
         let (a, b) = frictionless.jacobian(&rest, rest_tau);
-        hold(&a, &b)
+        hold(&a, &b, TS)
     };
-    let c_f = RowVector4::new(c_f1, 1.0, 0.0, 0.0);
-    let q = Matrix4::from_diagonal(&Vector4::from(tuning.q)) + c_f.transpose() * c_f * tuning.q_flat;
+    let q = state_weight(tuning.q, tuning.q_flat, c_f1);
     let catch_gain = {
         let to_d = |m: &Matrix4<f64>| DMatrix::from_fn(4, 4, |i, j| m[(i, j)]);
         let p = dare(

@@ -349,12 +349,7 @@ fn planned_run(
             cost: plan.cost,
             max_defect: plan.max_defect,
             accepted: plan.accepted,
-            max_abs_ef: r
-                .states
-                .iter()
-                .zip(&r.flat)
-                .map(|(x, f)| (c_f1 * (x[0] - PI / 2.0) + x[1] - f).abs())
-                .fold(0.0, f64::max),
+            max_abs_ef: r.max_flat_error(c_f1),
             max_abs_tau: r.torques.iter().map(|t| t.abs()).fold(0.0, f64::max),
         });
         let spec = TrackerSpec {
@@ -540,7 +535,7 @@ pub fn main(args: &FrictionArgs) -> anyhow::Result<()> {
         "viscous2": preview_rows(&config, "viscous2", &viscous),
         "coulomb2": preview_rows(&config, "coulomb2", &coulomb),
     });
-    let result = json!({
+    let mut result = json!({
         "viscous_grid": viscous,
         "rest_configurations": rests,
         "coulomb_velocity": analysis.setting.coulomb_velocity,
@@ -558,7 +553,6 @@ pub fn main(args: &FrictionArgs) -> anyhow::Result<()> {
         "controllability": controllability,
         "preview": preview,
     });
-    let mut result = result;
     if args.plan {
         result["planned"] = json!(planned_rows(&config, &coulomb));
     }

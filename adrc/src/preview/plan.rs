@@ -55,7 +55,7 @@
 
 use nalgebra::{Matrix4, RowVector4, Vector4};
 
-use super::tracker::Reference;
+use super::tracker::{state_weight, Reference};
 use crate::model::{rk4, Pendubot, State};
 
 /// The central-difference step of the Jacobians of F (rad, rad/s, N·m).
@@ -170,10 +170,13 @@ struct Problem<'a> {
     planner: &'a Planner<'a>,
     target: &'a Reference,
     q: Matrix4<f64>,
-    tuning: PlanTuning,
 }
 
 impl Problem<'_> {
+    fn tuning(&self) -> &PlanTuning {
+        &self.planner.tuning
+    }
+
     fn step(&self, x: &State, tau1: f64) -> State {
         let p = self.planner;
         step(
@@ -182,7 +185,7 @@ impl Problem<'_> {
             tau1,
             p.joint2_torque,
             p.sample_time,
-            self.tuning.substeps,
+            self.tuning().substeps,
         )
     }
 
@@ -205,17 +208,17 @@ impl Problem<'_> {
                 let dx = self.deviation(k, &xs[k]);
                 let du = us[k] - self.target.torques[k];
                 (dx.transpose() * self.q * dx)[0]
-                    + self.tuning.r * du * du
-                    + self.tuning.torque_limit * self.excess(us[k]).powi(2)
+                    + self.tuning().r * du * du
+                    + self.tuning().torque_limit * self.excess(us[k]).powi(2)
             })
             .sum();
-        running + self.tuning.terminal * self.deviation(n, &xs[n]).norm_squared()
+        running + self.tuning().terminal * self.deviation(n, &xs[n]).norm_squared()
     }
 
     /// The merit of a trajectory: its cost and its defects.
     fn merit(&self, t: &Trajectory) -> f64 {
         let gaps: f64 = t.defects.iter().map(|d| d.abs().sum()).sum();
-        self.cost(&t.xs, &t.us) + self.tuning.gap_weight * gaps
+        self.cost(&t.xs, &t.us) + self.tuning().gap_weight * gaps
     }
 }
 
@@ -248,7 +251,7 @@ struct Pass {
 fn backward(p: &Problem, t: &Trajectory, steps: &[(Matrix4<f64>, Vector4<f64>)], mu: f64) -> Option<Pass> {
     let Trajectory { xs, us, defects } = t;
     let n = us.len();
-    let w = p.tuning.terminal;
+    let w = p.tuning().terminal;
     let mut vx = p.deviation(n, &xs[n]) * (2.0 * w);
     let mut vxx = Matrix4::identity() * (2.0 * w);
     let mut pass = Pass {
@@ -260,10 +263,10 @@ fn backward(p: &Problem, t: &Trajectory, steps: &[(Matrix4<f64>, Vector4<f64>)],
         let vx_next = vx + vxx * defects[k + 1];
         let lx = p.q * p.deviation(k, &xs[k]) * 2.0;
         let excess = p.excess(us[k]);
-        let lu = 2.0 * p.tuning.r * (us[k] - p.target.torques[k]) + 2.0 * p.tuning.torque_limit * excess;
-        let luu = 2.0 * p.tuning.r
+        let lu = 2.0 * p.tuning().r * (us[k] - p.target.torques[k]) + 2.0 * p.tuning().torque_limit * excess;
+        let luu = 2.0 * p.tuning().r
             + if excess != 0.0 {
-                2.0 * p.tuning.torque_limit
+                2.0 * p.tuning().torque_limit
             } else {
                 0.0
             };
@@ -386,12 +389,10 @@ fn fddp(planner: &Planner, target: &Reference, first: &Reference) -> Result<Plan
         return Err(PlanError::Guess(points));
     }
     let n = points - 1;
-    let c_f = RowVector4::new(c_f1, 1.0, 0.0, 0.0);
     let p = Problem {
         planner,
         target,
-        q: Matrix4::from_diagonal(&Vector4::from(tuning.q)) + c_f.transpose() * c_f * tuning.q_flat,
-        tuning: *tuning,
+        q: state_weight(tuning.q, tuning.q_flat, c_f1),
     };
     let xs = first.states.clone();
     // The first torques within the limit: the defects grow where they are cut,
@@ -506,16 +507,8 @@ mod tests {
             let next = step(told, &r.states[k], r.torques[k], tau2, 1e-3, 2);
             assert_eq!(next, r.states[k + 1], "k = {k}");
         }
-        let error = max_flat_error(r, c_f1);
+        let error = r.max_flat_error(c_f1);
         assert!(error < 0.01, "max |e_f| of the plan {error}");
-    }
-
-    fn max_flat_error(r: &Reference, c_f1: f64) -> f64 {
-        r.states
-            .iter()
-            .zip(&r.flat)
-            .map(|(x, f)| (c_f1 * (x[0] - std::f64::consts::FRAC_PI_2) + x[1] - f).abs())
-            .fold(0.0, f64::max)
     }
 
     /// With 0.038 N·m of Coulomb friction on joint 2 the frictionless inversion's
@@ -530,7 +523,7 @@ mod tests {
         for k in 0..guess.torques.len() - 1 {
             open_loop.states[k + 1] = step(&told, &open_loop.states[k], guess.torques[k], 0.0, 1e-3, 2);
         }
-        assert!(max_flat_error(&open_loop, c_f1) > 0.1);
+        assert!(open_loop.max_flat_error(c_f1) > 0.1);
         let plan = Planner::new(&told, c_f1, 1e-3, Some(5.5)).plan(&guess).unwrap();
         let r = &plan.reference;
         assert_eq!(r.states.len(), guess.states.len());
@@ -556,7 +549,7 @@ mod tests {
             .map(|(a, b)| (0..4).map(|i| (a[i] - b[i]).abs()).fold(0.0, f64::max))
             .fold(0.0, f64::max);
         assert!(drift < 1e-3, "{drift}");
-        assert!(max_flat_error(&plan.reference, c_f1) < 1e-3);
+        assert!(plan.reference.max_flat_error(c_f1) < 1e-3);
     }
 
     /// The preview tracker along the plan ([`crate::preview::PreviewLqr::along`]),
@@ -635,7 +628,7 @@ mod tests {
             warm.cost,
             cold.cost
         );
-        assert!(max_flat_error(&warm.reference, c_f1) < 0.01);
+        assert!(warm.reference.max_flat_error(c_f1) < 0.01);
     }
 
     /// A torque held on joint 2 (an estimated push; 0.002 N·m here) is part of the

@@ -183,6 +183,16 @@ impl Reference {
         let last = self.states.len() - 1;
         usize::try_from(k).map_or(last, |k| k.min(last))
     }
+
+    /// max |c_f1 θ_δ1 + θ_δ2 − f*| over the points: how far the reference's own flat
+    /// output (6) leaves the schedule's (0 for the stable inversion).
+    pub fn max_flat_error(&self, c_f1: f64) -> f64 {
+        self.states
+            .iter()
+            .zip(&self.flat)
+            .map(|(x, f)| (c_f1 * (x[0] - FRAC_PI_2) + x[1] - f).abs())
+            .fold(0.0, f64::max)
+    }
 }
 
 /// The passive row's residual and joint 1's torque at θ1 with rate `w1` and
@@ -526,13 +536,23 @@ pub fn stable_inversion(
     InversionJob::new(params, friction, schedule, sample_time, horizon)?.run()
 }
 
-/// The zero-order hold of ẋ = A x + B τ over `h`, to third order in h.
-fn hold(a: &Matrix4<f64>, b: &Vector4<f64>, h: f64) -> (Matrix4<f64>, Vector4<f64>) {
+/// The zero-order hold (Φ, Ψ) of ẋ = A x + B τ over `h`, to third order in h: the
+/// tracker's hold of the tangent (the exact one is [`crate::discrete::zero_order_hold`],
+/// which the preview's bits do not use).
+pub fn hold(a: &Matrix4<f64>, b: &Vector4<f64>, h: f64) -> (Matrix4<f64>, Vector4<f64>) {
     let ah = a * h;
     let ah2 = ah * ah;
     let phi = Matrix4::identity() + ah + ah2 / 2.0 + ah2 * ah / 6.0;
     let psi = (Matrix4::identity() + ah / 2.0 + ah2 / 6.0) * b * h;
     (phi, psi)
+}
+
+/// Q = diag(`q`) + `q_flat` c_fᵀ c_f on δx = [θ1, θ2, θ̇1, θ̇2], c_f = [c_f1, 1, 0, 0]:
+/// a state weight with a weight on the flat output's deviation (the TV-LQR's, and the
+/// plan's cost).
+pub fn state_weight(q: [f64; 4], q_flat: f64, c_f1: f64) -> Matrix4<f64> {
+    let c_f = RowVector4::new(c_f1, 1.0, 0.0, 0.0);
+    Matrix4::from_diagonal(&Vector4::from(q)) + c_f.transpose() * c_f * q_flat
 }
 /// Weights of the TV-LQR and of its estimator.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -776,8 +796,7 @@ impl TrackerJob {
     ) -> Result<Self, PreviewError> {
         let (model, tuning) = (spec.model, spec.tuning);
         let c_f1 = crate::Linearization::new(model)?.flat_theta1_coefficient();
-        let c_f = RowVector4::new(c_f1, 1.0, 0.0, 0.0);
-        let q = Matrix4::from_diagonal(&Vector4::from(tuning.q)) + c_f.transpose() * c_f * tuning.q_flat;
+        let q = state_weight(tuning.q, tuning.q_flat, c_f1);
         Ok(Self {
             tangent: Pendubot::new(model, spec.friction),
             c_f1,
