@@ -318,7 +318,8 @@ struct PlanSummary {
 
 /// The plan through stick and slip (`adrc::preview::plan`) of the controller's
 /// model told the plant's joint friction `plant_friction`, tracked by the preview
-/// tracker's TV-LQR and estimator along it, judged by the suite's rules; and the
+/// tracker's TV-LQR and estimator along it (weighted by `PreviewTuning::stuck` where
+/// joint 2 has Coulomb friction), judged by the suite's rules; and the
 /// plan's own figures (`None` when there is no plan).
 fn planned_run(
     config: &ExperimentConfig,
@@ -359,7 +360,11 @@ fn planned_run(
             sample_time: cc.sample_time,
             horizon: PLAN_HORIZON,
             torque_limit: cc.torque_limit,
-            tuning: &PreviewTuning::default(),
+            tuning: &if plant_friction.coulomb[1] > 0.0 {
+                PreviewTuning::stuck()
+            } else {
+                PreviewTuning::default()
+            },
         };
         PreviewLqr::along(&spec, plan)
             .map(|p| Box::new(Tracking::new(p)) as Box<dyn lockstep::ControllerLink + Send>)

@@ -604,6 +604,75 @@ mod tests {
         );
     }
 
+    /// At the rest, with 0.038 N·m of Coulomb friction on joint 2, the suite's push
+    /// on link 2 (0.05 N·m for 0.2 s at 1 s), which barely exceeds the friction.
+    /// The tracker along the plan with [`PreviewTuning::stuck`] keeps f within
+    /// 0.05 rad of f*, and within 0.02 rad in the last second of 12. With
+    /// [`PreviewTuning::heavy`], whose law asks a stuck joint for rates it cannot
+    /// give, f is still more than 0.05 rad off then (the suite's bound for the last
+    /// 5 s).
+    #[test]
+    fn the_stuck_tuning_holds_joint_2_through_a_push_at_its_friction() {
+        use crate::preview::{PreviewLqr, PreviewTuning, TrackerSpec, Tracking};
+        use crate::Measurement;
+        let (params, _) = paper();
+        let rest = crate::Schedule::constant(0.0);
+        let smooth = Friction {
+            coulomb_velocity: 0.01,
+            ..Friction::default()
+        };
+        let friction = Friction {
+            coulomb: [0.0, 0.038],
+            ..smooth
+        };
+        let told = Pendubot::new(&params, friction);
+        let c_f1 = crate::Linearization::new(&params)
+            .unwrap()
+            .flat_theta1_coefficient();
+        let guess = stable_inversion(&params, smooth, &rest, 1e-3, 6.0).unwrap();
+        let plan = Planner::new(&told, c_f1, 1e-3, Some(5.5)).plan(&guess).unwrap();
+        let run = |tuning: &PreviewTuning| {
+            let spec = TrackerSpec {
+                model: &params,
+                friction,
+                schedule: &rest,
+                sample_time: 1e-3,
+                horizon: 6.0,
+                torque_limit: Some(5.5),
+                tuning,
+            };
+            let mut tracking = Tracking::new(PreviewLqr::along(&spec, plan.clone()).unwrap());
+            let mut x = guess.states[0];
+            let mut worst = 0.0f64;
+            let mut late = 0.0f64;
+            for k in 0..12_000 {
+                let s = tracking
+                    .step(Measurement {
+                        theta1: x[0],
+                        theta2: x[1],
+                    })
+                    .unwrap();
+                worst = worst.max(s.tracking_error.abs());
+                if k >= 11_000 {
+                    late = late.max(s.tracking_error.abs());
+                }
+                let push = if (1000..1200).contains(&k) { 0.05 } else { 0.0 };
+                rk4(&told, &mut x, s.tau1, push, 1e-3, 4);
+                if x[1].abs() >= std::f64::consts::FRAC_PI_2 {
+                    return (f64::INFINITY, f64::INFINITY);
+                }
+            }
+            (worst, late)
+        };
+        let (worst, late) = run(&PreviewTuning::stuck());
+        assert!(
+            worst < 0.05 && late < 0.02,
+            "stuck: max |e_f| {worst}, in the last second {late}"
+        );
+        let (_, late) = run(&PreviewTuning::heavy());
+        assert!(late > 0.05, "heavy: max |e_f| in the last second {late}");
+    }
+
     /// A plan for one friction is a warm start for another (`plan_from` with the
     /// inversion as the target): feasible from its first iteration, it converges in
     /// fewer iterations than the cold start from the inversion, to a cost within

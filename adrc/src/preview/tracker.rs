@@ -592,6 +592,19 @@ impl PreviewTuning {
         }
     }
 
+    /// [`Self::heavy`] with a weight of 10⁵ on δθ̇2, for a tracker along a plan through
+    /// stick and slip (`super::plan`): it holds a stuck joint 2 stuck, where the
+    /// Coulomb slope c/v makes the joint a stiff damper and any δθ̇2 the law asks for
+    /// costs a joint-2 torque of (c/v) δθ̇2 that the friction cannot give beyond c.
+    /// Told 0.0342 N·m and more, the tracker with it holds the joint through the
+    /// suite's pushes, which [`Self::heavy`] does not (docs/FRICTION.md). Along a
+    /// plan that slides, [`Self::heavy`] is the better.
+    pub fn stuck() -> Self {
+        let mut tuning = Self::heavy();
+        tuning.q[3] = 1e5;
+        tuning
+    }
+
     /// The weights of the `lqr` baseline (Q = diag(1, 1, 0.01, 0.01), R = 1), for little
     /// or no joint-2 friction: gentler on noise and delay than [`Self::heavy`].
     pub fn light() -> Self {
