@@ -2,7 +2,7 @@
 //! after a push"): the plan of `adrc::preview::plan` tracked along the schedule on
 //! the model it was told (joint-2 Coulomb friction c, exact angles, the paper's two
 //! pushes on link 2 at 22 s and 30 s), with a recovery when the estimated θ̇2
-//! leaves the tracked plan's by more than 0.3 rad/s:
+//! leaves the tracked plan's by more than `SLIP` rad/s (default 0.3):
 //!
 //! 1. catch: the frictionless LQR of the final rest holds the Pendubot for
 //!    `CATCH_S` seconds (0: no catch);
@@ -15,17 +15,22 @@
 //!    until the estimate is within 0.003 of the rest; with 0, once;
 //! 4. with `Q_PUSH` > 0 the estimator also estimates a torque d2 on joint 2 (a
 //!    random walk of that process noise), and each replan holds it over its
-//!    horizon (`Planner::joint2_torque`).
+//!    horizon (`Planner::joint2_torque`);
+//! 5. `Q_RATE2` is the weight on δθ̇2 of the tracker along the schedule's plan
+//!    (default `PreviewTuning::default()`'s, 1); the trackers along the recovery
+//!    plans keep the default. A heavy weight (10⁵) holds a stuck joint 2 stuck
+//!    through a push that does not exceed its friction.
 //!
 //! The estimator is the model itself with the told friction (RK4), corrected by the
 //! steady-state Kalman gain of the frictionless rest. Every plan is computed at
 //! once (seconds each): an experiment, not a controller.
 //!
 //! ```text
-//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH]
+//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP]
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 2 6 0      # catch, then one plan
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20        # receding horizon
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20 10 1e-3 # and d2
+//! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20 10 1e-3 1e5 0.1 # stuck, early
 //! ```
 
 use std::f64::consts::FRAC_PI_2;
@@ -40,7 +45,7 @@ use nalgebra::{DMatrix, DVector, Matrix4, Vector4};
 
 const TS: f64 = 1e-3;
 const LIMIT: f64 = 5.5;
-/// |θ̂̇2 − θ̇2*| beyond which the catch law takes over (rad/s).
+/// The default `SLIP`: |θ̂̇2 − θ̇2*| beyond which the recovery begins (rad/s).
 const SLIP: f64 = 0.3;
 /// max |x̂ − x_rest| below which the receding horizon stops.
 const SETTLED: f64 = 0.003;
@@ -62,6 +67,8 @@ fn main() {
         ..PlanTuning::default()
     };
     let q_push = arg(7, 0.0);
+    let q_rate2 = arg(8, PreviewTuning::default().q[3]);
+    let slip = arg(9, SLIP);
     let every = (every / TS).round() as u64;
     let catch = (catch_s / TS).round() as u64;
     let params = adrc::PhysicalParams::default();
@@ -79,6 +86,8 @@ fn main() {
         .unwrap()
         .flat_theta1_coefficient();
     let tuning = PreviewTuning::default();
+    let mut tracker_tuning = tuning;
+    tracker_tuning.q[3] = q_rate2;
     let spec = TrackerSpec {
         model: &params,
         friction,
@@ -96,7 +105,14 @@ fn main() {
         *r.torques.last().unwrap(),
         *r.flat.last().unwrap(),
     );
-    let mut tracker = PreviewLqr::along(&spec, schedule_plan).unwrap();
+    let mut tracker = PreviewLqr::along(
+        &TrackerSpec {
+            tuning: &tracker_tuning,
+            ..spec
+        },
+        schedule_plan,
+    )
+    .unwrap();
     let mut origin = 0u64;
 
     // The catch law and the estimator's gain, from the frictionless rest.
@@ -170,7 +186,7 @@ fn main() {
         };
         let (sample, _) = tracker.prepare(kk, &x_hat, at).unwrap();
         let mut tau = sample.tau1;
-        if recovery.is_none() && dx[3].abs() > SLIP {
+        if recovery.is_none() && dx[3].abs() > slip {
             recovery = Some((k, None));
             println!("{t:.3} s: slip");
         }
@@ -271,7 +287,13 @@ fn main() {
         }
     }
     println!(
-        "c = {c}, {replans} plans: max |e_f| before 22 s {:.4}, from 22 s {:.4}, last 5 s {:.4} rad; final rates {:.4}, {:.4} rad/s",
-        max_ef[0], max_ef[1], max_ef[2], x[2], x[3]
+        "c = {c}, {replans} plans: max |e_f| before 22 s {:.4}, from 22 s {:.4}, last 5 s {:.4} rad; final angles {:.4}, {:.4} rad, rates {:.4}, {:.4} rad/s",
+        max_ef[0],
+        max_ef[1],
+        max_ef[2],
+        x[0] - FRAC_PI_2,
+        x[1],
+        x[2],
+        x[3]
     );
 }
