@@ -475,7 +475,8 @@ mod tests {
     use super::*;
 
     use crate::model::Friction;
-    use crate::preview::{paper, stable_inversion};
+    use crate::preview::{paper, stable_inversion, PreviewLqr, PreviewTuning, TrackerSpec, Tracking};
+    use crate::Measurement;
 
     /// The paper's model told a joint-2 Coulomb friction `c` (smoothed at 0.01 rad/s,
     /// as in the suite), the frictionless inversion of the first 6 s of the
@@ -509,6 +510,40 @@ mod tests {
         }
         let error = r.max_flat_error(c_f1);
         assert!(error < 0.01, "max |e_f| of the plan {error}");
+    }
+
+    /// `tracker` on the model it was told, positions only (4 RK4 sub-steps a
+    /// sample), from `x0` for `samples` samples with the joint-2 torque `push(k)`:
+    /// |e_f| of every sample, or None if link 2 falls.
+    fn closed_loop(
+        tracker: PreviewLqr,
+        told: &Pendubot,
+        x0: State,
+        samples: usize,
+        push: impl Fn(usize) -> f64,
+    ) -> Option<Vec<f64>> {
+        let mut tracking = Tracking::new(tracker);
+        let mut x = x0;
+        let mut errors = Vec::with_capacity(samples);
+        for k in 0..samples {
+            let s = tracking
+                .step(Measurement {
+                    theta1: x[0],
+                    theta2: x[1],
+                })
+                .unwrap();
+            errors.push(s.tracking_error.abs());
+            rk4(told, &mut x, s.tau1, push(k), 1e-3, 4);
+            if x[1].abs() >= std::f64::consts::FRAC_PI_2 {
+                return None;
+            }
+        }
+        Some(errors)
+    }
+
+    /// The largest of `errors`.
+    fn largest(errors: &[f64]) -> f64 {
+        errors.iter().copied().fold(0.0, f64::max)
     }
 
     /// With 0.038 N·m of Coulomb friction on joint 2 the frictionless inversion's
@@ -555,11 +590,9 @@ mod tests {
     /// The preview tracker along the plan ([`crate::preview::PreviewLqr::along`]),
     /// positions only, on the model it was told (4 RK4 sub-steps a sample): the first
     /// move with 0.038 N·m on joint 2 to within 0.01 rad of f*, where the tracker of
-    /// the frictionless inversion is off by more than 0.05 rad.
+    /// the frictionless inversion is off by more than 0.05 rad, or lets link 2 fall.
     #[test]
     fn the_tracker_along_the_plan_holds_the_flat_output_through_stick_and_slip() {
-        use crate::preview::{PreviewLqr, PreviewTuning, TrackerSpec, Tracking};
-        use crate::Measurement;
         let (told, guess, c_f1) = problem(0.038);
         let (params, schedule) = paper();
         let spec = TrackerSpec {
@@ -572,20 +605,7 @@ mod tests {
             tuning: &PreviewTuning::default(),
         };
         let run = |tracker: PreviewLqr| {
-            let mut tracking = Tracking::new(tracker);
-            let mut x = guess.states[0];
-            let mut worst = 0.0f64;
-            for _ in 0..6000 {
-                let s = tracking
-                    .step(Measurement {
-                        theta1: x[0],
-                        theta2: x[1],
-                    })
-                    .unwrap();
-                worst = worst.max(s.tracking_error.abs());
-                rk4(&told, &mut x, s.tau1, 0.0, 1e-3, 4);
-            }
-            worst
+            closed_loop(tracker, &told, guess.states[0], 6000, |_| 0.0).map_or(f64::INFINITY, |e| largest(&e))
         };
         let plan = Planner::new(&told, c_f1, 1e-3, Some(5.5)).plan(&guess).unwrap();
         let along = run(PreviewLqr::along(&spec, plan).unwrap());
@@ -613,8 +633,6 @@ mod tests {
     /// 5 s).
     #[test]
     fn the_stuck_tuning_holds_joint_2_through_a_push_at_its_friction() {
-        use crate::preview::{PreviewLqr, PreviewTuning, TrackerSpec, Tracking};
-        use crate::Measurement;
         let (params, _) = paper();
         let rest = crate::Schedule::constant(0.0);
         let smooth = Friction {
@@ -641,28 +659,12 @@ mod tests {
                 torque_limit: Some(5.5),
                 tuning,
             };
-            let mut tracking = Tracking::new(PreviewLqr::along(&spec, plan.clone()).unwrap());
-            let mut x = guess.states[0];
-            let mut worst = 0.0f64;
-            let mut late = 0.0f64;
-            for k in 0..12_000 {
-                let s = tracking
-                    .step(Measurement {
-                        theta1: x[0],
-                        theta2: x[1],
-                    })
-                    .unwrap();
-                worst = worst.max(s.tracking_error.abs());
-                if k >= 11_000 {
-                    late = late.max(s.tracking_error.abs());
-                }
-                let push = if (1000..1200).contains(&k) { 0.05 } else { 0.0 };
-                rk4(&told, &mut x, s.tau1, push, 1e-3, 4);
-                if x[1].abs() >= std::f64::consts::FRAC_PI_2 {
-                    return (f64::INFINITY, f64::INFINITY);
-                }
-            }
-            (worst, late)
+            let push = |k: usize| if (1000..1200).contains(&k) { 0.05 } else { 0.0 };
+            let tracker = PreviewLqr::along(&spec, plan.clone()).unwrap();
+            closed_loop(tracker, &told, guess.states[0], 12_000, push)
+                .map_or((f64::INFINITY, f64::INFINITY), |e| {
+                    (largest(&e), largest(&e[11_000..]))
+                })
         };
         let (worst, late) = run(&PreviewTuning::stuck());
         assert!(
