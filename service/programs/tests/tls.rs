@@ -276,12 +276,17 @@ fn finish(p: &mut Proc, timeout: Duration) -> (ExitStatus, Duration) {
     (status, p.ran_for())
 }
 
-/// Runs a command line of the guide in the lab to its end; it must succeed.
-fn run_ok(lab: &Lab, tools: &Tools, what: &str, cmd: &[String]) -> Proc {
+/// Runs a command line of the guide in the lab to its end; it must succeed. A
+/// failure shows what the program and each of `witnesses` (the router, the
+/// service) said, which the lab's directory does not keep.
+fn run_ok(lab: &Lab, tools: &Tools, what: &str, cmd: &[String], witnesses: &[&Proc]) -> Proc {
     let mut p = start(lab, tools, what, cmd, &[]);
     let (status, took) = finish(&mut p, Duration::from_secs(120));
     println!("{what}: {status} in {took:.1?}: {}", cmd.join(" "));
-    assert!(status.success(), "{what} failed: {status}\n{}", p.said());
+    assert!(status.success(), "{what} failed: {status}\n{}{}", p.said(), {
+        let said: Vec<String> = witnesses.iter().map(|w| w.said()).collect();
+        said.concat()
+    });
     p
 }
 
@@ -355,9 +360,9 @@ fn through_tls_and_access_control_the_guides_rig_runs_bit_identical() {
     );
     // The commissioning run, the reference, and `cmp`.
     let [through, inproc, cmp] = <[Vec<String>; 3]>::try_from(commands("commissioning")).unwrap();
-    let rig1 = run_ok(&lab, &tools, "commissioning", &through);
-    run_ok(&lab, &tools, "inproc", &inproc);
-    run_ok(&lab, &tools, "cmp", &cmp);
+    let rig1 = run_ok(&lab, &tools, "commissioning", &through, &[&router, &service]);
+    run_ok(&lab, &tools, "inproc", &inproc, &[]);
+    run_ok(&lab, &tools, "cmp", &cmp, &[]);
     let out = |cmd: &[String]| {
         lab.dir
             .join(&cmd[cmd.iter().position(|a| a == "--out").unwrap() + 1])
@@ -498,7 +503,7 @@ fn the_router_refuses_another_instance_another_authority_no_certificate_and_an_i
     let rig2 = lab.client_config("rig2");
     let cmd = with_flag(&with_flag(&cmd, "--zenoh-config", &rig2), "--out", "rig2");
     let cmd = with_flag(&cmd, "--duration", "0.1");
-    run_ok(&lab, &tools, "rig2 on rig2", &cmd);
+    run_ok(&lab, &tools, "rig2 on rig2", &cmd, &[&router, &service]);
     assert_eq!(sessions(&service, "rig2").len(), 1, "{}", service.said());
 
     // (c) A certificate of another authority, with CN=rig1: refused in the handshake.
