@@ -76,11 +76,23 @@ impl ZenohTransport {
                 .wait()
                 .map_err(terr)
         };
+        let (step, reset) = (
+            querier(&names::step(instance))?,
+            querier(&names::reset(instance))?,
+        );
+        let (step_v2, reset_v2) = (
+            querier(&Protocol::V2.step(instance))?,
+            querier(&Protocol::V2.reset(instance))?,
+        );
+        wait_for_queryables(
+            &[[&step, &reset], [&step_v2, &reset_v2]],
+            Instant::now() + timeout,
+        )?;
         Ok(Self {
-            step: querier(&names::step(instance))?,
-            reset: querier(&names::reset(instance))?,
-            step_v2: querier(&Protocol::V2.step(instance))?,
-            reset_v2: querier(&Protocol::V2.reset(instance))?,
+            step,
+            reset,
+            step_v2,
+            reset_v2,
             step_key: names::step(instance),
             reset_key: names::reset(instance),
             instance: instance.to_owned(),
@@ -106,14 +118,45 @@ impl ZenohTransport {
         key: &str,
         payload: Vec<u8>,
     ) -> Result<Vec<u8>, ClientError> {
+        let sent = Instant::now();
         let replies = querier.get().payload(payload).wait().map_err(terr)?;
         match self.first_reply(&replies) {
             Some(reply) => reply_bytes(reply, key),
+            None if sent.elapsed() < self.timeout => Err(ClientError::NoServer(format!(
+                "no reply to {key}: the query ended after {:?}, before the {:?} timeout: \
+                 the connection to the server or the router was lost",
+                sent.elapsed(),
+                self.timeout
+            ))),
             None => Err(ClientError::Timeout {
                 what: key.to_owned(),
                 timeout: self.timeout,
             }),
         }
+    }
+}
+
+/// Waits until every querier of one of `protocols` (its step and reset) knows of a
+/// matching queryable, or until `deadline`. A querier declared a moment ago may not
+/// know yet of the queryables its router has: a query it sends then ends at once
+/// without a reply (eclipse-zenoh/zenoh#2767, seen here as a reset refused 30 ms
+/// after the connection, through a router). Past the deadline it returns all the
+/// same, and a request fails with its own error.
+fn wait_for_queryables(protocols: &[[&Querier<'static>; 2]], deadline: Instant) -> Result<(), ClientError> {
+    loop {
+        for queriers in protocols {
+            let mut matching = true;
+            for querier in queriers {
+                matching &= querier.matching_status().wait().map_err(terr)?.matching();
+            }
+            if matching {
+                return Ok(());
+            }
+        }
+        if Instant::now() >= deadline {
+            return Ok(());
+        }
+        std::thread::sleep(Duration::from_millis(1));
     }
 }
 
