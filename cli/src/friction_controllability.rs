@@ -235,6 +235,14 @@ impl Setting {
         Some((rate, flat))
     }
 
+    /// How fast u = −K x diverges from upright on the sampled plant with `viscous2`:
+    /// the largest ln|λ| / T_s over the loop's eigenvalues (1/s; negative: it
+    /// converges).
+    fn growth_rate(&self, k: &DMatrix<f64>, viscous2: f64) -> f64 {
+        let (phi, psi) = self.sampled(viscous2);
+        spectral_radius(&(phi - psi * k)).map_or(f64::INFINITY, |r| r.ln() / self.sample_time)
+    }
+
     /// Whether u = −K x stabilises the sampled plant at upright with `viscous2`.
     fn stable_with(&self, k: &DMatrix<f64>, viscous2: f64) -> bool {
         let (phi, psi) = self.sampled(viscous2);
@@ -332,8 +340,10 @@ pub fn analyse(setting: &Setting, tilts: &[f64], coulomb: &[f64]) -> anyhow::Res
     let mut designs = vec![0.0];
     designs.extend(coulomb.iter().filter(|&&c| c > 0.0).map(|c| c / v).take(1));
     designs.extend(coulomb.last().map(|c| c / v));
+    // Each law on both sides of b0: the free joint and the stiffest stuck one.
+    let sides = [0.0, designs.last().copied().unwrap_or(0.0)];
     let mut families = Vec::new();
-    for design in designs {
+    for design in designs.iter().copied() {
         let k = setting.family_gain(design)?;
         let (from, to) = setting.stable_range(&k, design);
         families.push(json!({
@@ -341,6 +351,10 @@ pub fn analyse(setting: &Setting, tilts: &[f64], coulomb: &[f64]) -> anyhow::Res
             "gain": k.iter().copied().collect::<Vec<_>>(),
             "stable_from": from,
             "stable_to": to,
+            "growth_rates": sides
+                .iter()
+                .map(|&b| json!({"viscous": b, "rate": setting.growth_rate(&k, b)}))
+                .collect::<Vec<_>>(),
             "mode_distance_at_b0": setting.closed_loop_mode_distance(&k, b0, s0),
             "limit_cycles": coulomb
                 .iter()
@@ -419,6 +433,13 @@ pub fn print(r: &Value) {
             end("stable_to", "beyond"),
             num(&row["mode_distance_at_b0"]),
         );
+        for g in row["growth_rates"].as_array().into_iter().flatten() {
+            println!(
+                "    at b = {:.4}: max ln|λ|/T_s of its loop {:+.2} 1/s",
+                num(&g["viscous"]),
+                num(&g["rate"]),
+            );
+        }
         // Stable without friction: the relay's cycle is stable (a smaller one
         // grows to it, a larger one decays); stable only with friction: unstable.
         let kind = if row["stable_from"].is_null() {

@@ -347,3 +347,24 @@ fn no_fixed_gain_is_stable_on_both_sides_of_b0() {
         }
     }
 }
+
+/// Each fixed gain diverges on the other side of b0, and the two failures are not
+/// alike: the free gain on the stiffest stuck joint (the slope of 0.076 N·m at
+/// rest) diverges faster than either stuck gain on the free joint, where link 2
+/// falls at the pace of gravity. A law that must start without knowing the side
+/// loses less time on a wrong guess of "stuck".
+#[test]
+fn a_free_gain_loses_a_stuck_joint_faster_than_a_stuck_gain_loses_a_free_one() {
+    let r = &analysis()["controllability"];
+    let families = r["gain_families"].as_array().unwrap();
+    let rate = |row: &Value, side: usize| f(&row["growth_rates"][side]["rate"]);
+    let stiffest = f(&families[2]["design_viscous"]);
+    assert_eq!(f(&families[0]["growth_rates"][1]["viscous"]), stiffest);
+    let free = &families[0];
+    assert_eq!(f(&free["design_viscous"]), 0.0);
+    assert!(rate(free, 0) < 0.0 && rate(free, 1) > 0.0, "{free}");
+    for stuck in &families[1..] {
+        assert!(rate(stuck, 1) < 0.0 && rate(stuck, 0) > 0.0, "{stuck}");
+        assert!(rate(free, 1) > rate(stuck, 0), "{free}\n{stuck}");
+    }
+}
