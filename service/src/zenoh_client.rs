@@ -35,8 +35,9 @@ fn terr(e: impl std::fmt::Display) -> ClientError {
 
 impl ZenohTransport {
     /// Opens a zenoh session in client mode (`options.connect`, default
-    /// [`crate::zenoh_config::DEFAULT_ENDPOINT`]) and checks that `instance` is
-    /// alive; every request then fails after `timeout` without a reply.
+    /// [`crate::zenoh_config::DEFAULT_ENDPOINT`]), checks that `instance` is
+    /// alive, and waits (up to `timeout`) until the queriers of one protocol know
+    /// of its queryables; every request then fails after `timeout` without a reply.
     pub fn connect(options: &ZenohOptions, instance: &str, timeout: Duration) -> Result<Self, ClientError> {
         names::validate_instance(instance)?;
         let mut options = options.clone();
