@@ -87,6 +87,19 @@ def decode_reset_reply(data: bytes):
     return status, data[RESET_REPLY_HEAD.size:].decode("utf-8")
 
 
+def wait_for_queryables(queriers, timeout: float) -> None:
+    """Waits (up to `timeout` s) until every querier knows of a matching queryable.
+
+    A querier declared a moment ago may not know yet of the queryables its router
+    has, and a query it sends then ends at once without a reply
+    (eclipse-zenoh/zenoh#2767). Past the timeout it returns all the same, and the
+    first request fails with its own error.
+    """
+    deadline = time.monotonic() + timeout
+    while not all(q.matching_status.matching for q in queriers) and time.monotonic() < deadline:
+        time.sleep(0.001)
+
+
 class AdrcZenohClient:
     """One controller instance reached over zenoh (client mode, no multicast scouting)."""
 
@@ -110,6 +123,7 @@ class AdrcZenohClient:
         )
         self._step = self.session.declare_querier(f"{PREFIX}/{instance}/step", **options)
         self._reset = self.session.declare_querier(f"{PREFIX}/{instance}/reset", **options)
+        wait_for_queryables((self._step, self._reset), timeout)
 
     def _ask(self, querier, payload: bytes) -> bytes:
         for reply in querier.get(payload=payload):
@@ -255,6 +269,7 @@ class AdrcZenohClientV2:
         )
         self._step = self.session.declare_querier(f"{PREFIX_V2}/{instance}/step", **options)
         self._reset = self.session.declare_querier(f"{PREFIX_V2}/{instance}/reset", **options)
+        wait_for_queryables((self._step, self._reset), timeout)
         # Replies of send_step, (arrival time.monotonic(), payload bytes or None, error bytes or None).
         self._replies: "queue.Queue" = queue.Queue()
         # When the reply receive_step returned last arrived (time.monotonic()).
