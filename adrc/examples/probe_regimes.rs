@@ -1,0 +1,112 @@
+//! The preview's probe of the flat output (`adrc::preview::Probe`: 0.03 rad out and
+//! back in the first rest) on Pendubots with joint-2 Coulomb friction c from 0 to
+//! 0.076 N·m (smoothed at 0.01 rad/s, as in the suite), tracked two ways, with exact
+//! angles and no push, until the probe's decision at 2.8 s and the takeover at 3.2 s:
+//!
+//! - guessing a free joint (`C_GUESS` = 0): the preview variant's own probe tracker,
+//!   the frictionless inversion of the probe with `PreviewTuning::heavy`;
+//! - guessing a stuck joint (`C_GUESS` > 0): the plan through stick and slip of the
+//!   probe for the Coulomb friction `C_GUESS` (`Planner`), tracked along it with
+//!   `PreviewTuning::stuck`.
+//!
+//! For each plant it prints max |e_f| over the probe (against the probe's own f*),
+//! max |θ̇2|, and when the Pendubot falls by the suite's rule (|θ1 − π/2| or |θ2|
+//! reaches π/2), if it does before 3.3 s.
+//! docs/FRICTION.md ("Which side to guess") has the results.
+//!
+//! ```text
+//! cargo run --release -p adrc --example probe_regimes -- C_GUESS
+//! cargo run --release -p adrc --example probe_regimes -- 0       # the preview's probe
+//! cargo run --release -p adrc --example probe_regimes -- 0.019   # a stuck guess
+//! ```
+
+use std::f64::consts::FRAC_PI_2;
+
+use adrc::model::{rk4, Friction, Pendubot};
+use adrc::preview::{stable_inversion, Planner, PreviewLqr, PreviewTuning, Probe, TrackerSpec, Tracking};
+use adrc::Measurement;
+
+/// The plants' joint-2 Coulomb friction (N·m).
+const PLANTS: [f64; 10] = [
+    0.0, 0.0038, 0.0076, 0.0152, 0.0228, 0.0304, 0.038, 0.0494, 0.057, 0.076,
+];
+const TS: f64 = 1e-3;
+const LIMIT: f64 = 5.5;
+
+fn main() {
+    let c_guess: f64 = std::env::args()
+        .nth(1)
+        .map_or(0.0, |s| s.parse().expect("a number"));
+    let params = adrc::PhysicalParams::default();
+    let probe = Probe::default();
+    let schedule = probe.schedule(0.0);
+    let horizon = probe.decision + 0.5;
+    let smooth = Friction {
+        coulomb_velocity: 0.01,
+        ..Friction::default()
+    };
+    let guessed = Friction {
+        coulomb: [0.0, c_guess],
+        ..smooth
+    };
+    let inversion = stable_inversion(&params, smooth, &schedule, TS, horizon).expect("the probe's inversion");
+    let tracker = if c_guess > 0.0 {
+        let c_f1 = adrc::Linearization::new(&params)
+            .unwrap()
+            .flat_theta1_coefficient();
+        let told = Pendubot::new(&params, guessed);
+        let plan = Planner::new(&told, c_f1, TS, Some(LIMIT))
+            .plan(&inversion)
+            .expect("a plan of the probe");
+        let spec = TrackerSpec {
+            model: &params,
+            friction: guessed,
+            schedule: &schedule,
+            sample_time: TS,
+            horizon,
+            torque_limit: Some(LIMIT),
+            tuning: &PreviewTuning::stuck(),
+        };
+        PreviewLqr::along(&spec, plan).expect("the tracker along the plan")
+    } else {
+        PreviewLqr::new(&TrackerSpec {
+            model: &params,
+            friction: Friction::default(),
+            schedule: &schedule,
+            sample_time: TS,
+            horizon,
+            torque_limit: Some(LIMIT),
+            tuning: &PreviewTuning::heavy(),
+        })
+        .expect("the probe's tracker")
+    };
+    for c in PLANTS {
+        let plant = Pendubot::new(
+            &params,
+            Friction {
+                coulomb: [0.0, c],
+                ..smooth
+            },
+        );
+        let mut tracking = Tracking::new(tracker.clone());
+        let mut x = [FRAC_PI_2, 0.0, 0.0, 0.0];
+        let (mut flat, mut rate, mut fell) = (0.0f64, 0.0f64, None);
+        for k in 0..3300u32 {
+            let sample = tracking
+                .step(Measurement {
+                    theta1: x[0],
+                    theta2: x[1],
+                })
+                .expect("a sample");
+            flat = flat.max(sample.tracking_error.abs());
+            rate = rate.max(x[3].abs());
+            rk4(&plant, &mut x, sample.tau1, 0.0, TS, 4);
+            if (x[0] - FRAC_PI_2).abs() >= FRAC_PI_2 || x[1].abs() >= FRAC_PI_2 {
+                fell = Some(f64::from(k + 1) * TS);
+                break;
+            }
+        }
+        let outcome = fell.map_or("stands".to_owned(), |t| format!("falls at {t:.3} s"));
+        println!("guess {c_guess} N·m, plant {c} N·m: max |e_f| {flat:.4} rad, max |θ̇2| {rate:.3} rad/s, {outcome}");
+    }
+}
