@@ -7,7 +7,10 @@
 //!   the frictionless inversion of the probe with `PreviewTuning::heavy`;
 //! - guessing a stuck joint (`C_GUESS` > 0): the plan through stick and slip of the
 //!   probe for the Coulomb friction `C_GUESS` (`Planner`), tracked along it with
-//!   `PreviewTuning::stuck`.
+//!   `PreviewTuning::stuck`;
+//! - with `SLIDE` > 0, guessing stuck first and handing over to the free guess's
+//!   law once the estimated δθ̇2 (the deviation of θ̇2 from the stuck plan's) exceeds
+//!   `SLIDE` rad/s: the first sample past it is the free law's.
 //!
 //! For each plant it prints max |e_f| over the probe (against the probe's own f*),
 //! max |θ̇2|, and when the Pendubot falls by the suite's rule (|θ1 − π/2| or |θ2|
@@ -15,9 +18,10 @@
 //! docs/FRICTION.md ("Which side to guess") has the results.
 //!
 //! ```text
-//! cargo run --release -p adrc --example probe_regimes -- C_GUESS
-//! cargo run --release -p adrc --example probe_regimes -- 0       # the preview's probe
-//! cargo run --release -p adrc --example probe_regimes -- 0.019   # a stuck guess
+//! cargo run --release -p adrc --example probe_regimes -- C_GUESS [SLIDE]
+//! cargo run --release -p adrc --example probe_regimes -- 0          # the preview's probe
+//! cargo run --release -p adrc --example probe_regimes -- 0.019      # a stuck guess
+//! cargo run --release -p adrc --example probe_regimes -- 0.019 0.1  # stuck, then free
 //! ```
 
 use std::f64::consts::FRAC_PI_2;
@@ -34,9 +38,12 @@ const TS: f64 = 1e-3;
 const LIMIT: f64 = 5.5;
 
 fn main() {
-    let c_guess: f64 = std::env::args()
-        .nth(1)
-        .map_or(0.0, |s| s.parse().expect("a number"));
+    let arg = |i: usize| {
+        std::env::args()
+            .nth(i)
+            .map_or(0.0, |s| s.parse::<f64>().expect("a number"))
+    };
+    let (c_guess, slide) = (arg(1), arg(2));
     let params = adrc::PhysicalParams::default();
     let probe = Probe::default();
     let schedule = probe.schedule(0.0);
@@ -50,6 +57,16 @@ fn main() {
         ..smooth
     };
     let inversion = stable_inversion(&params, smooth, &schedule, TS, horizon).expect("the probe's inversion");
+    let free = PreviewLqr::new(&TrackerSpec {
+        model: &params,
+        friction: Friction::default(),
+        schedule: &schedule,
+        sample_time: TS,
+        horizon,
+        torque_limit: Some(LIMIT),
+        tuning: &PreviewTuning::heavy(),
+    })
+    .expect("the probe's tracker");
     let tracker = if c_guess > 0.0 {
         let c_f1 = adrc::Linearization::new(&params)
             .unwrap()
@@ -69,16 +86,7 @@ fn main() {
         };
         PreviewLqr::along(&spec, plan).expect("the tracker along the plan")
     } else {
-        PreviewLqr::new(&TrackerSpec {
-            model: &params,
-            friction: Friction::default(),
-            schedule: &schedule,
-            sample_time: TS,
-            horizon,
-            torque_limit: Some(LIMIT),
-            tuning: &PreviewTuning::heavy(),
-        })
-        .expect("the probe's tracker")
+        free.clone()
     };
     for c in PLANTS {
         let plant = Pendubot::new(
@@ -90,8 +98,17 @@ fn main() {
         );
         let mut tracking = Tracking::new(tracker.clone());
         let mut x = [FRAC_PI_2, 0.0, 0.0, 0.0];
-        let (mut flat, mut rate, mut fell) = (0.0f64, 0.0f64, None);
+        let (mut flat, mut rate, mut fell, mut handed) = (0.0f64, 0.0f64, None, None);
         for k in 0..3300u32 {
+            if slide > 0.0 && handed.is_none() && tracking.estimate[3].abs() > slide {
+                let estimate = free.translate(u64::from(k), &tracking.estimate, &tracking.tracker);
+                tracking = Tracking {
+                    tracker: free.clone(),
+                    estimate,
+                    sample: u64::from(k),
+                };
+                handed = Some(f64::from(k) * TS);
+            }
             let sample = tracking
                 .step(Measurement {
                     theta1: x[0],
@@ -107,6 +124,9 @@ fn main() {
             }
         }
         let outcome = fell.map_or("stands".to_owned(), |t| format!("falls at {t:.3} s"));
-        println!("guess {c_guess} N·m, plant {c} N·m: max |e_f| {flat:.4} rad, max |θ̇2| {rate:.3} rad/s, {outcome}");
+        let handover = handed.map_or(String::new(), |t| format!(", free from {t:.3} s"));
+        println!(
+            "guess {c_guess} N·m, plant {c} N·m: max |e_f| {flat:.4} rad, max |θ̇2| {rate:.3} rad/s, {outcome}{handover}"
+        );
     }
 }
