@@ -19,14 +19,17 @@
 //! 5. `Q_RATE2` is the weight on δθ̇2 of the tracker along the schedule's plan
 //!    (default `PreviewTuning::default()`'s, 1); the trackers along the recovery
 //!    plans keep the default. A heavy weight (10⁵) holds a stuck joint 2 stuck
-//!    through a push that does not exceed its friction.
+//!    through a push that does not exceed its friction;
+//! 6. `PLANT_C` is the plant's joint-2 Coulomb friction (default C): with another
+//!    value, every plan, estimate and recovery is for C and the plant has PLANT_C,
+//!    which shows how well C must be known.
 //!
 //! The estimator is the model itself with the told friction (RK4), corrected by the
 //! steady-state Kalman gain of the frictionless rest. Every plan is computed at
 //! once (seconds each): an experiment, not a controller.
 //!
 //! ```text
-//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP]
+//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP] [PLANT_C]
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 2 6 0      # catch, then one plan
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20        # receding horizon
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20 10 1e-3 # and d2
@@ -69,6 +72,7 @@ fn main() {
     let q_push = arg(7, 0.0);
     let q_rate2 = arg(8, PreviewTuning::default().q[3]);
     let slip = arg(9, SLIP);
+    let plant_c = arg(10, c);
     let every = (every / TS).round() as u64;
     let catch = (catch_s / TS).round() as u64;
     let params = adrc::PhysicalParams::default();
@@ -82,6 +86,13 @@ fn main() {
         ..smooth
     };
     let (told, frictionless) = (Pendubot::new(&params, friction), Pendubot::new(&params, smooth));
+    let plant = Pendubot::new(
+        &params,
+        Friction {
+            coulomb: [0.0, plant_c],
+            ..smooth
+        },
+    );
     let c_f1 = adrc::Linearization::new(&params)
         .unwrap()
         .flat_theta1_coefficient();
@@ -280,7 +291,7 @@ fn main() {
         if t >= 45.0 {
             max_ef[2] = max_ef[2].max(e_f);
         }
-        rk4(&told, &mut x, tau, push, TS, 4);
+        rk4(&plant, &mut x, tau, push, TS, 4);
         if (x[0] - FRAC_PI_2).abs() >= FRAC_PI_2 || x[1].abs() >= FRAC_PI_2 {
             println!("c = {c}: fell at {:.3} s", t + TS);
             return;

@@ -13,8 +13,12 @@
 //!   `SLIDE` rad/s: the first sample past it is the free law's.
 //!
 //! For each plant it prints max |e_f| over the probe (against the probe's own f*),
-//! max |θ̇2|, and when the Pendubot falls by the suite's rule (|θ1 − π/2| or |θ2|
-//! reaches π/2), if it does before 3.3 s.
+//! max |θ̇2|, when the Pendubot falls by the suite's rule (|θ1 − π/2| or |θ2|
+//! reaches π/2) if it does before 3.3 s, and two estimates from the probe's windows
+//! up to the decision: b̂ of the preview's `ViscousEstimator` (joint 2 viscous), and
+//! ĉ of a Coulomb regressor on the same windows (joint 2 Coulomb). The modulating
+//! functions' left side n_i is the same; the regressor is e_i = ∫φ tanh(θ̇2/v) with
+//! θ̇2 the backward difference of the measured θ2, and ĉ = −Σ n_i e_i / Σ e_i².
 //! docs/FRICTION.md ("Which side to guess") has the results.
 //!
 //! ```text
@@ -27,7 +31,9 @@
 use std::f64::consts::FRAC_PI_2;
 
 use adrc::model::{rk4, Friction, Pendubot};
-use adrc::preview::{stable_inversion, Planner, PreviewLqr, PreviewTuning, Probe, TrackerSpec, Tracking};
+use adrc::preview::{
+    stable_inversion, Planner, PreviewLqr, PreviewTuning, Probe, TrackerSpec, Tracking, ViscousEstimator,
+};
 use adrc::Measurement;
 
 /// The plants' joint-2 Coulomb friction (N·m).
@@ -36,6 +42,10 @@ const PLANTS: [f64; 10] = [
 ];
 const TS: f64 = 1e-3;
 const LIMIT: f64 = 5.5;
+/// The probe starts at rest, upright.
+const START: [f64; 4] = [FRAC_PI_2, 0.0, 0.0, 0.0];
+/// The Coulomb smoothing rate of the plants and of the regressor (rad/s).
+const COULOMB_VELOCITY: f64 = 0.01;
 
 fn main() {
     let arg = |i: usize| {
@@ -49,7 +59,7 @@ fn main() {
     let schedule = probe.schedule(0.0);
     let horizon = probe.decision + 0.5;
     let smooth = Friction {
-        coulomb_velocity: 0.01,
+        coulomb_velocity: COULOMB_VELOCITY,
         ..Friction::default()
     };
     let guessed = Friction {
@@ -97,8 +107,12 @@ fn main() {
             },
         );
         let mut tracking = Tracking::new(tracker.clone());
-        let mut x = [FRAC_PI_2, 0.0, 0.0, 0.0];
+        let mut x = START;
         let (mut flat, mut rate, mut fell, mut handed) = (0.0f64, 0.0f64, None, None);
+        let estimator = ViscousEstimator::new(params.betas(), params.g, TS, &probe);
+        let mut sums = [[0.0; 2]; 2];
+        let mut coulomb_terms = [0.0; 2];
+        let mut last_theta2 = START[1];
         for k in 0..3300u32 {
             if slide > 0.0 && handed.is_none() && tracking.estimate[3].abs() > slide {
                 let estimate = free.translate(u64::from(k), &tracking.estimate, &tracking.tracker);
@@ -109,6 +123,12 @@ fn main() {
                 };
                 handed = Some(f64::from(k) * TS);
             }
+            // The reference's rates at this sample, as the preview feeds its estimator.
+            let rates = {
+                let r = tracking.tracker.reference();
+                let reference = r.states[r.index(u64::from(k))];
+                [reference[2], reference[3]]
+            };
             let sample = tracking
                 .step(Measurement {
                     theta1: x[0],
@@ -116,6 +136,18 @@ fn main() {
                 })
                 .expect("a sample");
             flat = flat.max(sample.tracking_error.abs());
+            let t = f64::from(k) * TS;
+            let difference = (x[1] - last_theta2) / TS;
+            last_theta2 = x[1];
+            if t <= probe.decision {
+                estimator.update(&mut sums, t, x[0], x[1], rates);
+                for (i, &(t0, t1)) in probe.windows.iter().enumerate() {
+                    if (t0..=t1).contains(&t) {
+                        let phi = (std::f64::consts::PI * (t - t0) / (t1 - t0)).sin().powi(2);
+                        coulomb_terms[i] += phi * (difference / COULOMB_VELOCITY).tanh() * TS;
+                    }
+                }
+            }
             rate = rate.max(x[3].abs());
             rk4(&plant, &mut x, sample.tau1, 0.0, TS, 4);
             if (x[0] - FRAC_PI_2).abs() >= FRAC_PI_2 || x[1].abs() >= FRAC_PI_2 {
@@ -125,6 +157,15 @@ fn main() {
         }
         let outcome = fell.map_or("stands".to_owned(), |t| format!("falls at {t:.3} s"));
         let handover = handed.map_or(String::new(), |t| format!(", free from {t:.3} s"));
+        let b_hat = estimator.estimate(&sums).unwrap_or(f64::NAN);
+        let (ne, ee) = (0..2).fold((0.0, 0.0), |(ne, ee), i| {
+            (
+                ne + sums[i][0] * coulomb_terms[i],
+                ee + coulomb_terms[i] * coulomb_terms[i],
+            )
+        });
+        let c_hat = -ne / ee;
+        let handover = format!("{handover}; b̂ {b_hat:.4}, ĉ {c_hat:.4}");
         println!(
             "guess {c_guess} N·m, plant {c} N·m: max |e_f| {flat:.4} rad, max |θ̇2| {rate:.3} rad/s, {outcome}{handover}"
         );
