@@ -245,8 +245,7 @@ impl Setting {
 
     /// Whether u = −K x stabilises the sampled plant at upright with `viscous2`.
     fn stable_with(&self, k: &DMatrix<f64>, viscous2: f64) -> bool {
-        let (phi, psi) = self.sampled(viscous2);
-        spectral_radius(&(phi - psi * k)).is_some_and(|r| r < 1.0)
+        self.growth_rate(k, viscous2) < 0.0
     }
 
     /// The interval of joint-2 viscous coefficients around `design` over which K is
