@@ -283,10 +283,12 @@ fn run_ok(lab: &Lab, tools: &Tools, what: &str, cmd: &[String], witnesses: &[&Pr
     let mut p = start(lab, tools, what, cmd, &[]);
     let (status, took) = finish(&mut p, Duration::from_secs(120));
     println!("{what}: {status} in {took:.1?}: {}", cmd.join(" "));
-    assert!(status.success(), "{what} failed: {status}\n{}{}", p.said(), {
-        let said: Vec<String> = witnesses.iter().map(|w| w.said()).collect();
-        said.concat()
-    });
+    assert!(
+        status.success(),
+        "{what} failed: {status}\n{}{}",
+        p.said(),
+        witnesses.iter().map(|w| w.said()).collect::<String>()
+    );
     p
 }
 
