@@ -75,30 +75,44 @@ pub trait Transport {
     /// How long a request may wait for its reply.
     fn step_timeout(&self) -> Duration;
 
-    /// v2: one step, waiting for its reply up to the timeout.
+    /// v2: one step, waiting for its reply up to the timeout. A query that ends
+    /// early without a reply is sent again, the same bytes, up to
+    /// [`EARLY_END_RETRIES`] times within the timeout: v2's safe retry
+    /// (docs/PROTOCOL.md §8) answers a repeat of the last answered request with the
+    /// same reply and advances nothing, so a reply lost on the way costs no bits.
+    /// Through a zenoh router such an early end happens now and then with the
+    /// server serving (the TLS test's commissioning run lost step 276 so, 0.9 ms
+    /// after sending it).
     fn step_v2(&mut self, request: &StepRequestV2) -> Result<StepReplyV2, ClientError> {
-        self.send_step_v2(request)?;
         let timeout = self.step_timeout();
         let sent = Instant::now();
-        self.receive_step_v2(sent + timeout)?.ok_or_else(|| {
-            let waited = sent.elapsed();
-            if waited < timeout {
-                // The query ended early without a reply: the transport lost the
-                // way to the server (e.g. the router went away).
-                ClientError::NoServer(format!(
-                    "v2 step {} ended without a reply after {waited:?} (before the {timeout:?} timeout): \
-                     the connection to the server or the router was lost",
-                    request.seq
-                ))
-            } else {
-                ClientError::Timeout {
+        for _ in 0..=EARLY_END_RETRIES {
+            self.send_step_v2(request)?;
+            if let Some(reply) = self.receive_step_v2(sent + timeout)? {
+                return Ok(reply);
+            }
+            if sent.elapsed() >= timeout {
+                return Err(ClientError::Timeout {
                     what: format!("v2 step {}", request.seq),
                     timeout,
-                }
+                });
             }
-        })
+        }
+        // Every try ended early without a reply: the transport lost the way to the
+        // server (e.g. the router or the server went away).
+        Err(ClientError::NoServer(format!(
+            "v2 step {} ended without a reply {} times in {:?} (before the {timeout:?} timeout): \
+             the connection to the server or the router was lost",
+            request.seq,
+            EARLY_END_RETRIES + 1,
+            sent.elapsed()
+        )))
     }
 }
+
+/// How many times [`Transport::step_v2`] sends a step again whose query ended
+/// early without a reply.
+pub const EARLY_END_RETRIES: u32 = 3;
 
 /// A lockstep client: reset, then steps 0, 1, 2, ...
 pub struct ServiceClient {
@@ -304,5 +318,95 @@ impl ServiceClient {
     /// The round trips of the steps since the last reset.
     pub fn round_trips(&self) -> &RoundTrips {
         &self.round_trips
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A transport whose first `early` step queries end at once without a reply,
+    /// and which answers the next one; it counts what it is sent.
+    struct EarlyEnds {
+        early: u32,
+        sent: Vec<StepRequestV2>,
+    }
+
+    impl Transport for EarlyEnds {
+        fn reset(&mut self, _: &[u8]) -> Result<ResetReply, ClientError> {
+            unreachable!("not a v1 client")
+        }
+        fn step(&mut self, _: &StepRequest) -> Result<StepReply, ClientError> {
+            unreachable!("not a v1 client")
+        }
+        fn step_raw(&mut self, _: &[u8]) -> Result<Vec<u8>, ClientError> {
+            unreachable!("not a raw client")
+        }
+        fn reset_v2(&mut self, _: &[u8]) -> Result<ResetReplyV2, ClientError> {
+            unreachable!("the test steps only")
+        }
+        fn send_step_v2(&mut self, request: &StepRequestV2) -> Result<(), ClientError> {
+            self.sent.push(*request);
+            Ok(())
+        }
+        fn receive_step_v2(&mut self, _: Instant) -> Result<Option<StepReplyV2>, ClientError> {
+            if self.sent.len() as u32 <= self.early {
+                return Ok(None);
+            }
+            let last = self.sent.last().expect("a request");
+            Ok(Some(StepReplyV2 {
+                session: last.session,
+                seq: last.seq,
+                ..StepReplyV2::default()
+            }))
+        }
+        fn step_timeout(&self) -> Duration {
+            Duration::from_secs(60)
+        }
+    }
+
+    fn request() -> StepRequestV2 {
+        StepRequestV2 {
+            session: 7,
+            seq: 276,
+            t: 0.276,
+            theta1: 1.5,
+            theta2: 0.01,
+            applied_tau1: 0.3,
+        }
+    }
+
+    /// A step whose query ends early is sent again, the same request, and its
+    /// reply taken: up to EARLY_END_RETRIES times.
+    #[test]
+    fn a_step_that_ends_early_is_sent_again_unchanged() {
+        let mut t = EarlyEnds {
+            early: EARLY_END_RETRIES,
+            sent: Vec::new(),
+        };
+        let reply = t.step_v2(&request()).unwrap();
+        assert_eq!((reply.session, reply.seq), (7, 276));
+        assert_eq!(t.sent.len() as u32, EARLY_END_RETRIES + 1);
+        assert!(t.sent.iter().all(|r| r == &request()));
+    }
+
+    /// When every try ends early, the step fails at once, long before the
+    /// timeout, saying that the way to the server was lost.
+    #[test]
+    fn a_step_that_always_ends_early_fails_without_waiting_for_the_timeout() {
+        let mut t = EarlyEnds {
+            early: u32::MAX,
+            sent: Vec::new(),
+        };
+        let started = Instant::now();
+        let err = t.step_v2(&request()).unwrap_err();
+        assert!(started.elapsed() < Duration::from_secs(1));
+        assert!(matches!(err, ClientError::NoServer(_)), "{err}");
+        assert!(
+            err.to_string()
+                .contains("v2 step 276 ended without a reply 4 times"),
+            "{err}"
+        );
+        assert_eq!(t.sent.len() as u32, EARLY_END_RETRIES + 1);
     }
 }
