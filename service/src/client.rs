@@ -76,43 +76,47 @@ pub trait Transport {
     fn step_timeout(&self) -> Duration;
 
     /// v2: one step, waiting for its reply up to the timeout. A query that ends
-    /// early without a reply is sent again, the same bytes, up to
-    /// [`EARLY_END_RETRIES`] times within the timeout: v2's safe retry
-    /// (docs/PROTOCOL.md §8) answers a repeat of the last answered request with the
-    /// same reply and advances nothing, so a reply lost on the way costs no bits.
-    /// Through a zenoh router such an early end happens now and then with the
+    /// early without a reply is sent again, the same bytes, every
+    /// [`EARLY_END_PAUSE`] until the timeout: v2's safe retry (docs/PROTOCOL.md §8)
+    /// answers a repeat of the last answered request with the same reply and
+    /// advances nothing, so a reply lost on the way costs no bits. Through a zenoh
+    /// router such early ends come now and then for a few milliseconds with the
     /// server serving (the TLS test's commissioning run lost step 276 so, 0.9 ms
-    /// after sending it).
+    /// after sending it, and step 421 four times in 2.3 ms).
     fn step_v2(&mut self, request: &StepRequestV2) -> Result<StepReplyV2, ClientError> {
         let timeout = self.step_timeout();
         let sent = Instant::now();
-        for _ in 0..=EARLY_END_RETRIES {
+        let mut tries = 0u32;
+        loop {
             self.send_step_v2(request)?;
+            tries += 1;
             if let Some(reply) = self.receive_step_v2(sent + timeout)? {
                 return Ok(reply);
             }
             if sent.elapsed() >= timeout {
-                return Err(ClientError::Timeout {
-                    what: format!("v2 step {}", request.seq),
-                    timeout,
-                });
+                break;
             }
+            std::thread::sleep(EARLY_END_PAUSE);
         }
-        // Every try ended early without a reply: the transport lost the way to the
-        // server (e.g. the router or the server went away).
+        if tries == 1 {
+            return Err(ClientError::Timeout {
+                what: format!("v2 step {}", request.seq),
+                timeout,
+            });
+        }
+        // The tries ended early without a reply until the timeout: the transport
+        // lost the way to the server (e.g. the router or the server went away).
         Err(ClientError::NoServer(format!(
-            "v2 step {} ended without a reply {} times in {:?} (before the {timeout:?} timeout): \
+            "v2 step {} ended without a reply {tries} times within the {timeout:?} timeout: \
              the connection to the server or the router was lost",
-            request.seq,
-            EARLY_END_RETRIES + 1,
-            sent.elapsed()
+            request.seq
         )))
     }
 }
 
-/// How many times [`Transport::step_v2`] sends a step again whose query ended
-/// early without a reply.
-pub const EARLY_END_RETRIES: u32 = 3;
+/// How long [`Transport::step_v2`] waits before it sends a step again whose query
+/// ended early without a reply.
+pub const EARLY_END_PAUSE: Duration = Duration::from_millis(1);
 
 /// A lockstep client: reset, then steps 0, 1, 2, ...
 pub struct ServiceClient {
@@ -325,6 +329,8 @@ impl ServiceClient {
 mod tests {
     use super::*;
 
+    const TEST_TIMEOUT: Duration = Duration::from_millis(50);
+
     /// A transport whose first `early` step queries end at once without a reply,
     /// and which answers the next one; it counts what it is sent.
     struct EarlyEnds {
@@ -361,7 +367,7 @@ mod tests {
             }))
         }
         fn step_timeout(&self) -> Duration {
-            Duration::from_secs(60)
+            TEST_TIMEOUT
         }
     }
 
@@ -377,36 +383,35 @@ mod tests {
     }
 
     /// A step whose query ends early is sent again, the same request, and its
-    /// reply taken: up to EARLY_END_RETRIES times.
+    /// reply taken.
     #[test]
     fn a_step_that_ends_early_is_sent_again_unchanged() {
         let mut t = EarlyEnds {
-            early: EARLY_END_RETRIES,
+            early: 3,
             sent: Vec::new(),
         };
         let reply = t.step_v2(&request()).unwrap();
         assert_eq!((reply.session, reply.seq), (7, 276));
-        assert_eq!(t.sent.len() as u32, EARLY_END_RETRIES + 1);
+        assert_eq!(t.sent.len(), 4);
         assert!(t.sent.iter().all(|r| r == &request()));
     }
 
-    /// When every try ends early, the step fails at once, long before the
-    /// timeout, saying that the way to the server was lost.
+    /// When every try ends early, the step fails at the timeout, saying that the
+    /// way to the server was lost.
     #[test]
-    fn a_step_that_always_ends_early_fails_without_waiting_for_the_timeout() {
+    fn a_step_that_always_ends_early_fails_at_the_timeout() {
         let mut t = EarlyEnds {
             early: u32::MAX,
             sent: Vec::new(),
         };
         let started = Instant::now();
         let err = t.step_v2(&request()).unwrap_err();
-        assert!(started.elapsed() < Duration::from_secs(1));
+        assert!(started.elapsed() >= TEST_TIMEOUT);
         assert!(matches!(err, ClientError::NoServer(_)), "{err}");
         assert!(
-            err.to_string()
-                .contains("v2 step 276 ended without a reply 4 times"),
+            err.to_string().contains("v2 step 276 ended without a reply"),
             "{err}"
         );
-        assert_eq!(t.sent.len() as u32, EARLY_END_RETRIES + 1);
+        assert!(t.sent.len() > 1 && t.sent.iter().all(|r| r == &request()));
     }
 }
