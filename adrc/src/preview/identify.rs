@@ -24,10 +24,39 @@
 //! least-squares Σ n_i d_i / Σ d_i². The windows must see θ2 move (d_i ≠ 0): a
 //! rest-to-rest probe of the flat output and back, with one window on each move (a
 //! window over both would give d = 0 by symmetry).
+//!
+//! # Coulomb friction: only where joint 2 slides
+//!
+//! A Coulomb joint, τ_f2 = c tanh(θ̇2/v), tells c only while it slides: stuck, its
+//! friction is whatever holds it, anything in (−c, c). [`CoulombEstimator`]
+//! therefore takes short windows (30 samples, one every 10) in which the rate of
+//! joint 2 keeps one sign and |θ̇2| > 1.5 v throughout, and in each integrates the
+//! joint-2 row once by parts, with φ = sin⁴(π (t − t0)/(t1 − t0)) and the rates from
+//! fourth-order central differences of the angles:
+//!
+//! ```text
+//! ∫ φ̇ p2 + ∫ φ ∂L/∂θ2  =  c ∫ φ tanh(θ̇2/v)   (n_w = c e_w),
+//! ```
+//!
+//! and ĉ = Σ n_w e_w / Σ e_w². A long window across a stick (the viscous estimator's)
+//! takes the stuck joint's creep for friction: with the stuck probe of
+//! docs/FRICTION.md it read c 9–26 % low. φ is sin⁴, not sin², so that φ̈ too vanishes
+//! at the window's ends: the sum over the samples is then exact to O(h⁴), where with
+//! sin² it read c 1 % low. The rates are differentiated angles: this is for exact or
+//! encoder angles, not for noisy ones.
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use crate::{Betas, Schedule, Segment};
+
+/// Samples in a window of [`CoulombEstimator`].
+pub const COULOMB_WINDOW: usize = 30;
+/// Samples between the starts of two windows of [`CoulombEstimator`].
+pub const COULOMB_STRIDE: u64 = 10;
+/// |θ̇2| / v above which a sample slides, for [`CoulombEstimator`].
+pub const COULOMB_SLIDING: f64 = 1.5;
+/// The angles a window needs: its own and two more on each side for the rates.
+const COULOMB_HISTORY: usize = COULOMB_WINDOW + 5;
 
 /// The probe: f* from its rest to `amplitude` over `up`, and back over `down`
 /// (s), before the schedule's first move.
@@ -143,5 +172,155 @@ impl ViscousEstimator {
             .iter()
             .fold((0.0, 0.0), |(n, d), [wn, wd]| (n + wn * wd, d + wd * wd));
         (d > 0.0).then(|| n / d)
+    }
+}
+
+/// The running state of [`CoulombEstimator`]: the last angles, and the sums over the
+/// windows taken so far. Zero ([`Default`]) at the start.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoulombSums {
+    /// The last angles [θ1, θ2], a ring indexed by the sample count.
+    angles: [[f64; 2]; COULOMB_HISTORY],
+    /// Samples seen.
+    samples: u64,
+    /// Σ n_w e_w.
+    ne: f64,
+    /// Σ e_w².
+    ee: f64,
+    /// Windows taken.
+    windows: u32,
+}
+
+impl Default for CoulombSums {
+    fn default() -> Self {
+        Self {
+            angles: [[0.0; 2]; COULOMB_HISTORY],
+            samples: 0,
+            ne: 0.0,
+            ee: 0.0,
+            windows: 0,
+        }
+    }
+}
+
+impl CoulombSums {
+    /// The windows in which joint 2 slid, so far.
+    pub fn windows(&self) -> u32 {
+        self.windows
+    }
+}
+
+/// The estimate of a joint-2 Coulomb friction c from the windows in which joint 2
+/// slides (module docs). Like [`ViscousEstimator`] it keeps no state of its own.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CoulombEstimator {
+    betas: Betas,
+    g: f64,
+    sample_time: f64,
+    velocity: f64,
+}
+
+impl CoulombEstimator {
+    /// An estimator for the model β1..β5, gravity `g`, sample time `sample_time` and
+    /// the Coulomb smoothing velocity `velocity` (v of c tanh(θ̇2/v), rad/s).
+    pub fn new(betas: Betas, g: f64, sample_time: f64, velocity: f64) -> Self {
+        Self {
+            betas,
+            g,
+            sample_time,
+            velocity,
+        }
+    }
+
+    /// Adds the measured angles of the next sample to `sums`, and, every
+    /// [`COULOMB_STRIDE`] samples, the window that ends two samples before them if
+    /// joint 2 slid throughout it.
+    pub fn update(&self, sums: &mut CoulombSums, theta1: f64, theta2: f64) {
+        sums.angles[(sums.samples % COULOMB_HISTORY as u64) as usize] = [theta1, theta2];
+        sums.samples += 1;
+        let history = COULOMB_HISTORY as u64;
+        if sums.samples < history || (sums.samples - history) % COULOMB_STRIDE != 0 {
+            return;
+        }
+        // angle(j): the j-th of the last COULOMB_HISTORY samples, oldest first.
+        let oldest = sums.samples - history;
+        let angle = |j: usize| sums.angles[((oldest + j as u64) % history) as usize];
+        let h = self.sample_time;
+        let rate = |j: usize, i: usize| {
+            (8.0 * (angle(j + 1)[i] - angle(j - 1)[i]) - (angle(j + 2)[i] - angle(j - 2)[i])) / (12.0 * h)
+        };
+        let window = 2..=2 + COULOMB_WINDOW;
+        let sign = rate(2, 1).signum();
+        let slides = window
+            .clone()
+            .all(|j| rate(j, 1).abs() > COULOMB_SLIDING * self.velocity && rate(j, 1).signum() == sign);
+        if !slides {
+            return;
+        }
+        let Betas { b2, b3, b5, .. } = self.betas;
+        let omega = PI / (COULOMB_WINDOW as f64 * h);
+        let (mut n, mut e) = (0.0, 0.0);
+        for j in window {
+            let (sin, cos) = (omega * (j - 2) as f64 * h).sin_cos();
+            let phi = sin.powi(4);
+            let dphi = 4.0 * omega * sin.powi(3) * cos;
+            let [theta1, theta2] = angle(j);
+            let (w1, w2) = (rate(j, 0), rate(j, 1));
+            let p2 = b2 * (w1 + w2) + b3 * theta2.cos() * w1;
+            let dl_dtheta2 = -b3 * theta2.sin() * (w1 * w1 + w1 * w2) - b5 * self.g * (theta1 + theta2).cos();
+            n += (dphi * p2 + phi * dl_dtheta2) * h;
+            e += phi * (w2 / self.velocity).tanh() * h;
+        }
+        sums.ne += n * e;
+        sums.ee += e * e;
+        sums.windows += 1;
+    }
+
+    /// ĉ (N·m) from `sums`, or None while joint 2 has not slid through a window.
+    pub fn estimate(&self, sums: &CoulombSums) -> Option<f64> {
+        (sums.windows > 0).then(|| sums.ne / sums.ee)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{rk4, Friction, Pendubot};
+
+    /// ĉ and the windows taken, for a plant with joint-2 Coulomb friction `c`
+    /// driven from the upright rest by τ1 = `amplitude` sin(2π t / 0.4 s) over 0.8 s.
+    fn estimate(c: f64, amplitude: f64) -> (Option<f64>, u32) {
+        let params = crate::PhysicalParams::default();
+        let friction = Friction {
+            coulomb: [0.0, c],
+            coulomb_velocity: 0.01,
+            ..Friction::default()
+        };
+        let plant = Pendubot::new(&params, friction);
+        let (mut x, tau_rest) = plant.upright_rest(0.0);
+        let estimator = CoulombEstimator::new(params.betas(), params.g, 1e-3, 0.01);
+        let mut sums = CoulombSums::default();
+        for k in 0..800 {
+            estimator.update(&mut sums, x[0], x[1]);
+            let tau = tau_rest + amplitude * (std::f64::consts::TAU * f64::from(k) * 1e-3 / 0.4).sin();
+            rk4(&plant, &mut x, tau, 0.0, 1e-3, 4);
+        }
+        (estimator.estimate(&sums), sums.windows())
+    }
+
+    #[test]
+    fn a_sliding_joint_gives_its_coulomb_friction() {
+        for c in [0.0038, 0.0304, 0.076, 0.12] {
+            let (c_hat, windows) = estimate(c, 1.0);
+            let c_hat = c_hat.expect("windows in which joint 2 slides");
+            assert!(windows >= 10, "c = {c}: {windows} windows");
+            assert!((c_hat - c).abs() < 0.002 * c, "c = {c}: ĉ = {c_hat}");
+        }
+    }
+
+    #[test]
+    fn a_stuck_joint_gives_no_estimate() {
+        // τ1 of 0.05 N·m asks at most about 0.01 N·m of joint 2, below its 0.076.
+        assert_eq!(estimate(0.076, 0.05), (None, 0));
     }
 }

@@ -8,7 +8,8 @@
 //!   schedule, tracked by a time-varying LQR with a Kalman-gain estimator of the
 //!   rates and of a joint-1 torque disturbance (an ESO's extended state);
 //! - [`identify`]: the probe of the flat output in the first rest, and the
-//!   modulating-function estimate of the joint-2 viscous coefficient b from it;
+//!   modulating-function estimate of the joint-2 viscous coefficient b from it, and
+//!   of a Coulomb friction c from the windows in which joint 2 slides;
 //! - [`plan`]: the plan through stick and slip (FDDP) for a joint-2 Coulomb
 //!   friction the tracker is told, which [`PreviewLqr::along`] tracks;
 //! - [`probing`]: the variant itself: the probe, then the tracker for b̂, built in
@@ -19,7 +20,7 @@ pub mod plan;
 pub mod probing;
 pub mod tracker;
 
-pub use identify::{Probe, ViscousEstimator, WindowSums};
+pub use identify::{CoulombEstimator, CoulombSums, Probe, ViscousEstimator, WindowSums};
 pub use plan::{Plan, PlanError, PlanTuning, Planner};
 pub use probing::{PreviewState, ProbingPreview};
 pub use tracker::{
