@@ -22,28 +22,41 @@
 //!    through a push that does not exceed its friction;
 //! 6. `PLANT_C` is the plant's joint-2 Coulomb friction (default C): with another
 //!    value, every plan, estimate and recovery is for C and the plant has PLANT_C,
-//!    which shows how well C must be known.
+//!    which shows how well C must be known;
+//! 7. with `PROBE` > 0 the run is told nothing: it starts with the preview's probe
+//!    guessing a stuck joint of friction `PROBE` and handing over to the free guess
+//!    at a δθ̇2 of `PROBE_SLIDE` rad/s (default 0.025; `common::stuck_probe`), on the
+//!    plant of PLANT_C. At the takeover (3.2 s) it estimates c from the windows in
+//!    which joint 2 slid (`CoulombEstimator`), and every plan, estimate and recovery
+//!    after is for that ĉ (C is then unused). No window: ĉ = 0.
 //!
 //! The estimator is the model itself with the told friction (RK4), corrected by the
 //! steady-state Kalman gain of the frictionless rest. Every plan is computed at
 //! once (seconds each): an experiment, not a controller.
 //!
 //! ```text
-//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP] [PLANT_C]
+//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP] [PLANT_C] [PROBE] [PROBE_SLIDE]
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 2 6 0      # catch, then one plan
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20        # receding horizon
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20 10 1e-3 # and d2
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20 10 1e-3 1e5 0.1 # stuck, early
+//! cargo run --release -p adrc --example plan_recovery -- 0 0 3 0.1 20 10 1e-3 1e5 0.1 0.0152 0.019 # not told
 //! ```
+
+mod common {
+    pub mod stuck_probe;
+}
 
 use std::f64::consts::FRAC_PI_2;
 
 use adrc::model::{rk4, Friction, Pendubot, State};
 use adrc::preview::tracker::{hold, state_weight};
 use adrc::preview::{
-    stable_inversion, PlanTuning, Planner, PreviewLqr, PreviewTuning, Reference, TrackerSpec,
+    stable_inversion, CoulombEstimator, CoulombSums, PlanTuning, Planner, PreviewLqr, PreviewTuning,
+    Reference, TrackerSpec,
 };
 use adrc::riccati::{dare, kalman_gain};
+use common::stuck_probe::GuessedProbe;
 use nalgebra::{DMatrix, DVector, Matrix4, Vector4};
 
 const TS: f64 = 1e-3;
@@ -73,6 +86,7 @@ fn main() {
     let q_rate2 = arg(8, PreviewTuning::default().q[3]);
     let slip = arg(9, SLIP);
     let plant_c = arg(10, c);
+    let (probe_guess, probe_slide) = (arg(11, 0.0), arg(12, 0.025));
     let every = (every / TS).round() as u64;
     let catch = (catch_s / TS).round() as u64;
     let params = adrc::PhysicalParams::default();
@@ -81,11 +95,6 @@ fn main() {
         coulomb_velocity: 0.01,
         ..Friction::default()
     };
-    let friction = Friction {
-        coulomb: [0.0, c],
-        ..smooth
-    };
-    let (told, frictionless) = (Pendubot::new(&params, friction), Pendubot::new(&params, smooth));
     let plant = Pendubot::new(
         &params,
         Friction {
@@ -93,6 +102,14 @@ fn main() {
             ..smooth
         },
     );
+    // Told nothing: the probe on the plant up to the takeover, and ĉ from it.
+    let probed = (probe_guess > 0.0).then(|| probe(&params, &plant, probe_guess, probe_slide));
+    let c = probed.as_ref().map_or(c, |p| p.c_hat);
+    let friction = Friction {
+        coulomb: [0.0, c],
+        ..smooth
+    };
+    let (told, frictionless) = (Pendubot::new(&params, friction), Pendubot::new(&params, smooth));
     let c_f1 = adrc::Linearization::new(&params)
         .unwrap()
         .flat_theta1_coefficient();
@@ -176,10 +193,22 @@ fn main() {
     let mut x = guess.states[0];
     let mut estimate = [x[0], x[1], 0.0, 0.0, 0.0, 0.0];
     let mut max_ef = [0.0f64; 3];
+    let mut first = 0u64;
+    if let Some(p) = &probed {
+        (x, first, max_ef[0]) = (p.state, p.sample, p.max_flat_error);
+        estimate = [
+            p.estimate[0],
+            p.estimate[1],
+            p.estimate[2],
+            p.estimate[3],
+            p.estimate[4],
+            0.0,
+        ];
+    }
     // The sample the recovery began at, and the plan it follows (None: catching).
     let mut recovery: Option<(u64, Option<Reference>)> = None;
     let mut replans = 0;
-    for k in 0..50_000u64 {
+    for k in first..50_000u64 {
         let t = k as f64 * TS;
         let innovation = [x[0] - estimate[0], x[1] - estimate[1]];
         for (i, e) in estimate.iter_mut().enumerate() {
@@ -307,4 +336,59 @@ fn main() {
         x[2],
         x[3]
     );
+}
+
+/// What the probe leaves at the takeover (`PROBE` > 0).
+struct Probed {
+    /// ĉ from the windows in which joint 2 slid, 0 without one (N·m).
+    c_hat: f64,
+    /// The plant's state at the takeover.
+    state: State,
+    /// The takeover's sample.
+    sample: u64,
+    /// The estimate of the takeover's sample, absolute: [θ1, θ2, θ̇1, θ̇2, d1].
+    estimate: [f64; 5],
+    /// max |e_f| over the probe, against the schedule's f* (its rest, 0).
+    max_flat_error: f64,
+}
+
+/// The probe guessing a stuck joint of friction `guess` and handing over at a δθ̇2
+/// of `slide`, on `plant`, from the upright rest to the takeover (3.2 s); exits if
+/// the Pendubot falls.
+fn probe(params: &adrc::PhysicalParams, plant: &Pendubot, guess: f64, slide: f64) -> Probed {
+    let velocity = plant.friction().coulomb_velocity;
+    let mut probe = GuessedProbe::new(params, guess, slide, velocity, TS, LIMIT);
+    let estimator = CoulombEstimator::new(params.betas(), params.g, TS, velocity);
+    let mut sums = CoulombSums::default();
+    let takeover = (adrc::preview::Probe::default().takeover / TS).round() as u64;
+    let mut x = [FRAC_PI_2, 0.0, 0.0, 0.0];
+    let mut max_flat_error = 0.0f64;
+    for k in 0..takeover {
+        estimator.update(&mut sums, x[0], x[1]);
+        let sample = probe.step(adrc::Measurement {
+            theta1: x[0],
+            theta2: x[1],
+        });
+        max_flat_error = max_flat_error.max(sample.flat_output.abs());
+        rk4(plant, &mut x, sample.tau1, 0.0, TS, 4);
+        if (x[0] - FRAC_PI_2).abs() >= FRAC_PI_2 || x[1].abs() >= FRAC_PI_2 {
+            println!("probe: fell at {:.3} s", (k + 1) as f64 * TS);
+            std::process::exit(0);
+        }
+    }
+    let c_hat = estimator.estimate(&sums).unwrap_or(0.0).max(0.0);
+    let handed = probe
+        .handed
+        .map_or("never".to_owned(), |k| format!("at {:.3} s", k as f64 * TS));
+    println!(
+        "probe: max |e_f| {max_flat_error:.4} rad, free {handed}, ĉ {c_hat:.5} N·m from {} windows",
+        sums.windows()
+    );
+    Probed {
+        c_hat,
+        state: x,
+        sample: takeover,
+        estimate: probe.absolute_estimate(),
+        max_flat_error,
+    }
 }

@@ -1,16 +1,10 @@
 //! The preview's probe of the flat output (`adrc::preview::Probe`: 0.03 rad out and
 //! back in the first rest) on Pendubots with joint-2 Coulomb friction c from 0 to
-//! 0.076 N·m (smoothed at 0.01 rad/s, as in the suite), tracked two ways, with exact
-//! angles and no push, until the probe's decision at 2.8 s and the takeover at 3.2 s:
-//!
-//! - guessing a free joint (`C_GUESS` = 0): the preview variant's own probe tracker,
-//!   the frictionless inversion of the probe with `PreviewTuning::heavy`;
-//! - guessing a stuck joint (`C_GUESS` > 0): the plan through stick and slip of the
-//!   probe for the Coulomb friction `C_GUESS` (`Planner`), tracked along it with
-//!   `PreviewTuning::stuck`;
-//! - with `SLIDE` > 0, guessing stuck first and handing over to the free guess's
-//!   law once the estimated δθ̇2 (the deviation of θ̇2 from the stuck plan's) exceeds
-//!   `SLIDE` rad/s: the first sample past it is the free law's.
+//! 0.076 N·m (smoothed at 0.01 rad/s, as in the suite), tracked on a guess of joint 2
+//! (`common::stuck_probe`: free with `C_GUESS` = 0, stuck at friction `C_GUESS`
+//! otherwise, and with `SLIDE` > 0 stuck first and free once the estimated δθ̇2
+//! exceeds `SLIDE` rad/s), with exact angles and no push, until the probe's decision
+//! at 2.8 s and the takeover at 3.2 s.
 //!
 //! For each plant it prints max |e_f| over the probe (against the probe's own f*),
 //! max |θ̇2|, when the Pendubot falls by the suite's rule (|θ1 − π/2| or |θ2|
@@ -18,8 +12,9 @@
 //! up to the decision: b̂ of the preview's `ViscousEstimator` (joint 2 viscous), and
 //! ĉ of a Coulomb regressor on the same windows (joint 2 Coulomb). The modulating
 //! functions' left side n_i is the same; the regressor is e_i = ∫φ tanh(θ̇2/v) with
-//! θ̇2 the backward difference of the measured θ2, and ĉ = −Σ n_i e_i / Σ e_i².
-//! docs/FRICTION.md ("Which side to guess") has the results.
+//! θ̇2 the backward difference of the measured θ2, and ĉ = −Σ n_i e_i / Σ e_i². Last,
+//! ĉ of `CoulombEstimator`, from the short windows in which joint 2 slides, and how
+//! many there were. docs/FRICTION.md ("Which side to guess") has the results.
 //!
 //! ```text
 //! cargo run --release -p adrc --example probe_regimes -- C_GUESS [SLIDE]
@@ -30,11 +25,14 @@
 
 use std::f64::consts::FRAC_PI_2;
 
+mod common {
+    pub mod stuck_probe;
+}
+
 use adrc::model::{rk4, Friction, Pendubot};
-use adrc::preview::{
-    stable_inversion, Planner, PreviewLqr, PreviewTuning, Probe, TrackerSpec, Tracking, ViscousEstimator,
-};
+use adrc::preview::{CoulombEstimator, CoulombSums, Probe, ViscousEstimator};
 use adrc::Measurement;
+use common::stuck_probe::GuessedProbe;
 
 /// The plants' joint-2 Coulomb friction (N·m).
 const PLANTS: [f64; 10] = [
@@ -56,48 +54,11 @@ fn main() {
     let (c_guess, slide) = (arg(1), arg(2));
     let params = adrc::PhysicalParams::default();
     let probe = Probe::default();
-    let schedule = probe.schedule(0.0);
-    let horizon = probe.decision + 0.5;
     let smooth = Friction {
         coulomb_velocity: COULOMB_VELOCITY,
         ..Friction::default()
     };
-    let guessed = Friction {
-        coulomb: [0.0, c_guess],
-        ..smooth
-    };
-    let inversion = stable_inversion(&params, smooth, &schedule, TS, horizon).expect("the probe's inversion");
-    let free = PreviewLqr::new(&TrackerSpec {
-        model: &params,
-        friction: Friction::default(),
-        schedule: &schedule,
-        sample_time: TS,
-        horizon,
-        torque_limit: Some(LIMIT),
-        tuning: &PreviewTuning::heavy(),
-    })
-    .expect("the probe's tracker");
-    let tracker = if c_guess > 0.0 {
-        let c_f1 = adrc::Linearization::new(&params)
-            .unwrap()
-            .flat_theta1_coefficient();
-        let told = Pendubot::new(&params, guessed);
-        let plan = Planner::new(&told, c_f1, TS, Some(LIMIT))
-            .plan(&inversion)
-            .expect("a plan of the probe");
-        let spec = TrackerSpec {
-            model: &params,
-            friction: guessed,
-            schedule: &schedule,
-            sample_time: TS,
-            horizon,
-            torque_limit: Some(LIMIT),
-            tuning: &PreviewTuning::stuck(),
-        };
-        PreviewLqr::along(&spec, plan).expect("the tracker along the plan")
-    } else {
-        free.clone()
-    };
+    let guessed = GuessedProbe::new(&params, c_guess, slide, COULOMB_VELOCITY, TS, LIMIT);
     for c in PLANTS {
         let plant = Pendubot::new(
             &params,
@@ -106,40 +67,28 @@ fn main() {
                 ..smooth
             },
         );
-        let mut tracking = Tracking::new(tracker.clone());
+        let mut guess = guessed.clone();
         let mut x = START;
-        let (mut flat, mut rate, mut fell, mut handed) = (0.0f64, 0.0f64, None, None);
+        let (mut flat, mut rate, mut fell) = (0.0f64, 0.0f64, None);
         let estimator = ViscousEstimator::new(params.betas(), params.g, TS, &probe);
         let mut sums = [[0.0; 2]; 2];
         let mut coulomb_terms = [0.0; 2];
         let mut last_theta2 = START[1];
+        let coulomb = CoulombEstimator::new(params.betas(), params.g, TS, COULOMB_VELOCITY);
+        let mut slides = CoulombSums::default();
         for k in 0..3300u32 {
-            if slide > 0.0 && handed.is_none() && tracking.estimate[3].abs() > slide {
-                let estimate = free.translate(u64::from(k), &tracking.estimate, &tracking.tracker);
-                tracking = Tracking {
-                    tracker: free.clone(),
-                    estimate,
-                    sample: u64::from(k),
-                };
-                handed = Some(f64::from(k) * TS);
-            }
             // The reference's rates at this sample, as the preview feeds its estimator.
-            let rates = {
-                let r = tracking.tracker.reference();
-                let reference = r.states[r.index(u64::from(k))];
-                [reference[2], reference[3]]
-            };
-            let sample = tracking
-                .step(Measurement {
-                    theta1: x[0],
-                    theta2: x[1],
-                })
-                .expect("a sample");
+            let rates = guess.reference_rates();
+            let sample = guess.step(Measurement {
+                theta1: x[0],
+                theta2: x[1],
+            });
             flat = flat.max(sample.tracking_error.abs());
             let t = f64::from(k) * TS;
             let difference = (x[1] - last_theta2) / TS;
             last_theta2 = x[1];
             if t <= probe.decision {
+                coulomb.update(&mut slides, x[0], x[1]);
                 estimator.update(&mut sums, t, x[0], x[1], rates);
                 for (i, &(t0, t1)) in probe.windows.iter().enumerate() {
                     if (t0..=t1).contains(&t) {
@@ -156,7 +105,9 @@ fn main() {
             }
         }
         let outcome = fell.map_or("stands".to_owned(), |t| format!("falls at {t:.3} s"));
-        let handover = handed.map_or(String::new(), |t| format!(", free from {t:.3} s"));
+        let handover = guess
+            .handed
+            .map_or(String::new(), |k| format!(", free from {:.3} s", k as f64 * TS));
         let b_hat = estimator.estimate(&sums).unwrap_or(f64::NAN);
         let (ne, ee) = (0..2).fold((0.0, 0.0), |(ne, ee), i| {
             (
@@ -165,7 +116,11 @@ fn main() {
             )
         });
         let c_hat = -ne / ee;
-        let handover = format!("{handover}; b̂ {b_hat:.4}, ĉ {c_hat:.4}");
+        let c_slides = coulomb.estimate(&slides).unwrap_or(f64::NAN);
+        let windows = slides.windows();
+        let handover = format!(
+            "{handover}; b̂ {b_hat:.4}, ĉ {c_hat:.4}, ĉ of the slides {c_slides:.5} ({windows} windows)"
+        );
         println!(
             "guess {c_guess} N·m, plant {c} N·m: max |e_f| {flat:.4} rad, max |θ̇2| {rate:.3} rad/s, {outcome}{handover}"
         );
