@@ -128,6 +128,8 @@ fn main() {
     let guess = stable_inversion(&params, smooth, &schedule, TS, 25.0).unwrap();
     let schedule_plan = Planner::new(&told, c_f1, TS, Some(LIMIT)).plan(&guess).unwrap();
     let r = &schedule_plan.reference;
+    // f* of the schedule, against which e_f is measured whatever the tracker follows.
+    let schedule_flat = r.flat.clone();
     let (rest, rest_tau, rest_flat) = (
         *r.states.last().unwrap(),
         *r.torques.last().unwrap(),
@@ -314,7 +316,8 @@ fn main() {
         } else {
             0.0
         };
-        let e_f = (c_f1 * (x[0] - FRAC_PI_2) + x[1] - sample.flat_reference).abs();
+        let flat_reference = schedule_flat[(k as usize).min(schedule_flat.len() - 1)];
+        let e_f = (c_f1 * (x[0] - FRAC_PI_2) + x[1] - flat_reference).abs();
         let window = usize::from(t >= 22.0);
         max_ef[window] = max_ef[window].max(e_f);
         if t >= 45.0 {
