@@ -4,7 +4,7 @@
 //! plant's).
 
 use crate::params::{Betas, PhysicalParams};
-use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
+use nalgebra::{Matrix2, Matrix4, SMatrix, Vector2, Vector4};
 use serde::{Deserialize, Serialize};
 
 /// The plant's continuous state [θ1, θ2, θ̇1, θ̇2] (rad, rad/s).
@@ -69,6 +69,46 @@ pub fn rk4(model: &Pendubot, x: &mut State, tau1: f64, tau2: f64, h: f64, subste
             x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         }
     }
+}
+
+/// The Jacobians (∂x'/∂x, ∂x'/∂τ1) of the step x' of [`rk4`] with the same
+/// arguments, exact up to rounding: each RK4 stage's sensitivity is carried through
+/// the stage, with [`Pendubot::derivative_jacobian`] at the stage's point. One
+/// evaluation of (1) and its Jacobian a stage, where central differences of the
+/// step take ten steps.
+pub fn rk4_jacobian(
+    model: &Pendubot,
+    x: &State,
+    tau1: f64,
+    tau2: f64,
+    h: f64,
+    substeps: u32,
+) -> (Matrix4<f64>, Vector4<f64>) {
+    // P = ∂x/∂(x_0, τ1), 4 × 5: the columns of x_0, then τ1's.
+    type Sensitivity = SMatrix<f64, 4, 5>;
+    let mut p = Sensitivity::identity();
+    let mut y = *x;
+    let dt = h / f64::from(substeps);
+    // dk = A Y + b e_τᵀ: a stage's sensitivity from its point's.
+    let stage = |point: &State, sensitivity: &Sensitivity| {
+        let (k, a, b) = model.derivative_jacobian(point, tau1, tau2);
+        let mut dk = a * sensitivity;
+        for i in 0..4 {
+            dk[(i, 4)] += b[i];
+        }
+        (k, dk)
+    };
+    for _ in 0..substeps {
+        let (k1, d1) = stage(&y, &p);
+        let (k2, d2) = stage(&axpy(&y, 0.5 * dt, &k1), &(p + d1 * (0.5 * dt)));
+        let (k3, d3) = stage(&axpy(&y, 0.5 * dt, &k2), &(p + d2 * (0.5 * dt)));
+        let (k4, d4) = stage(&axpy(&y, dt, &k3), &(p + d3 * dt));
+        for i in 0..4 {
+            y[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+        p += (d1 + d2 * 2.0 + d3 * 2.0 + d4) * (dt / 6.0);
+    }
+    (p.fixed_columns::<4>(0).into_owned(), p.column(4).into_owned())
 }
 
 #[inline]
@@ -185,6 +225,72 @@ impl Pendubot {
         [w1, w2, a1, a2]
     }
 
+    /// ẋ of [`Self::derivative`] and its Jacobians ∂ẋ/∂x and ∂ẋ/∂τ1, by hand: with
+    /// r = τ − C(q, q̇)q̇ − G(q) − τ_f(q̇) the right side of (1), q̈ = M⁻¹ r and
+    ///
+    /// ```text
+    /// ∂q̈/∂z = M⁻¹ (∂r/∂z − (∂M/∂z) q̈),   ∂M/∂θ2 = −β3 sin θ2 [[2, 1], [1, 0]],
+    /// ```
+    ///
+    /// M depending on θ2 only, and τ_f,i' = viscous_i + (coulomb_i/v)(1 − tanh²(θ̇_i/v)).
+    pub fn derivative_jacobian(
+        &self,
+        x: &State,
+        tau1: f64,
+        tau2: f64,
+    ) -> (State, Matrix4<f64>, Vector4<f64>) {
+        let [t1, t2, w1, w2] = *x;
+        let Betas { b1, b2, b3, b4, b5 } = self.betas;
+        let g = self.g;
+        let (s2, c2) = t2.sin_cos();
+        let (s1, c1) = t1.sin_cos();
+        let (s12, c12) = (t1 + t2).sin_cos();
+        let m11 = b1 + b2 + 2.0 * b3 * c2;
+        let m12 = b2 + b3 * c2;
+        let m22 = b2;
+        let h = b3 * s2;
+        // r and its partial derivatives, as [r1, r2].
+        let mut r1 = tau1 + h * (2.0 * w1 * w2 + w2 * w2) - (b4 * g * c1 + b5 * g * c12);
+        let mut r2 = tau2 - h * w1 * w1 - b5 * g * c12;
+        let mut slope = [0.0; 2];
+        if !self.friction.is_off() {
+            let [f1, f2] = self.friction.torque([w1, w2]);
+            r1 -= f1;
+            r2 -= f2;
+            let fr = &self.friction;
+            for (i, w) in [w1, w2].into_iter().enumerate() {
+                let t = (w / fr.coulomb_velocity).tanh();
+                slope[i] = fr.viscous[i]
+                    + if fr.coulomb[i] != 0.0 {
+                        fr.coulomb[i] / fr.coulomb_velocity * (1.0 - t * t)
+                    } else {
+                        0.0
+                    };
+            }
+        }
+        let det = m11 * m22 - m12 * m12;
+        let solve = |v1: f64, v2: f64| [(m22 * v1 - m12 * v2) / det, (m11 * v2 - m12 * v1) / det];
+        let [a1, a2] = solve(r1, r2);
+        let dr_theta1 = [g * (b4 * s1 + b5 * s12), g * b5 * s12];
+        // ∂r/∂θ2 − (∂M/∂θ2) q̈.
+        let dr_theta2 = [
+            b3 * c2 * (2.0 * w1 * w2 + w2 * w2) + g * b5 * s12 + b3 * s2 * (2.0 * a1 + a2),
+            -b3 * c2 * w1 * w1 + g * b5 * s12 + b3 * s2 * a1,
+        ];
+        let dr_rate1 = [2.0 * h * w2 - slope[0], -2.0 * h * w1];
+        let dr_rate2 = [2.0 * h * (w1 + w2), -slope[1]];
+        let mut a = Matrix4::zeros();
+        a[(0, 2)] = 1.0;
+        a[(1, 3)] = 1.0;
+        for (j, dr) in [dr_theta1, dr_theta2, dr_rate1, dr_rate2].into_iter().enumerate() {
+            let [da1, da2] = solve(dr[0], dr[1]);
+            a[(2, j)] = da1;
+            a[(3, j)] = da2;
+        }
+        let [db1, db2] = solve(1.0, 0.0);
+        ([w1, w2, a1, a2], a, Vector4::new(0.0, 0.0, db1, db2))
+    }
+
     /// The tangent linearisation of ẋ = f(x, τ1) at `x` and `tau1`: ∂f/∂x and
     /// ∂f/∂τ1, for x = [θ1, θ2, θ̇1, θ̇2]. Central differences of
     /// [`Self::derivative`] with a step far below the Coulomb smoothing rate, so that
@@ -254,6 +360,76 @@ impl Pendubot {
 
 #[cfg(test)]
 mod tests {
+    /// Central differences of `f` at `x` and `tau1` (step 1e-6), for the tests of
+    /// the Jacobians by hand.
+    fn differences(f: impl Fn(&State, f64) -> State, x: &State, tau1: f64) -> (Matrix4<f64>, Vector4<f64>) {
+        let e = 1e-6;
+        let mut a = Matrix4::zeros();
+        for j in 0..4 {
+            let (mut up, mut down) = (*x, *x);
+            up[j] += e;
+            down[j] -= e;
+            let (fu, fd) = (f(&up, tau1), f(&down, tau1));
+            for i in 0..4 {
+                a[(i, j)] = (fu[i] - fd[i]) / (2.0 * e);
+            }
+        }
+        let (fu, fd) = (f(x, tau1 + e), f(x, tau1 - e));
+        (a, Vector4::from_fn(|i, _| (fu[i] - fd[i]) / (2.0 * e)))
+    }
+
+    /// Points away from every symmetry: tilted, turning, joint 2 sliding and creeping.
+    const POINTS: [State; 4] = [
+        [1.9, -0.4, 0.7, -1.3],
+        [1.2, 0.9, -2.0, 0.004],
+        [std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0],
+        [2.3, -1.1, 3.0, 0.02],
+    ];
+
+    fn with_friction() -> Pendubot {
+        Pendubot::new(
+            &PhysicalParams::default(),
+            Friction {
+                viscous: [0.01, 0.003],
+                coulomb: [0.02, 0.05],
+                coulomb_velocity: 0.01,
+            },
+        )
+    }
+
+    #[test]
+    fn the_jacobian_by_hand_is_the_derivatives() {
+        for model in [
+            Pendubot::new(&PhysicalParams::default(), Friction::default()),
+            with_friction(),
+        ] {
+            for x in POINTS {
+                let (f, a, b) = model.derivative_jacobian(&x, 0.7, -0.03);
+                assert_eq!(f, model.derivative(&x, 0.7, -0.03), "ẋ at {x:?}");
+                let (fa, fb) = differences(|x, u| model.derivative(x, u, -0.03), &x, 0.7);
+                let scale = 1.0 + fa.amax();
+                assert!((a - fa).amax() < 1e-6 * scale, "∂ẋ/∂x at {x:?}: {a} against {fa}");
+                assert!((b - fb).amax() < 1e-6 * scale, "∂ẋ/∂τ1 at {x:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_step_jacobian_is_the_steps_derivatives() {
+        let model = with_friction();
+        for x in POINTS {
+            let step = |x: &State, u: f64| {
+                let mut y = *x;
+                rk4(&model, &mut y, u, 0.01, 1e-3, 2);
+                y
+            };
+            let (a, b) = rk4_jacobian(&model, &x, 0.7, 0.01, 1e-3, 2);
+            let (fa, fb) = differences(step, &x, 0.7);
+            assert!((a - fa).amax() < 1e-7, "∂F/∂x at {x:?}: {a} against {fa}");
+            assert!((b - fb).amax() < 1e-7, "∂F/∂τ1 at {x:?}");
+        }
+    }
+
     use super::*;
 
     use nalgebra::{DMatrix, SMatrix};

@@ -10,8 +10,10 @@
 //!
 //! **Step.** F(x, τ1): `substeps` RK4 steps of (1) over T_s with τ1 and the
 //! planner's joint-2 torque held ([`crate::model::rk4`]), the model's joint friction
-//! included. Its Jacobians
-//! A_k = ∂F/∂x, B_k = ∂F/∂τ1 by central differences of F (step [`JACOBIAN_STEP`]).
+//! included. Its Jacobians A_k = ∂F/∂x, B_k = ∂F/∂τ1 are the step's own
+//! sensitivities ([`crate::model::rk4_jacobian`]: (1)'s Jacobian by hand, carried
+//! through each RK4 stage), four evaluations a sub-step where central differences
+//! of F took forty.
 //!
 //! **Cost.** Around a target (x*_k, τ*_k): for the schedule, the frictionless stable
 //! inversion ([`super::stable_inversion`]), which holds f on f*; for a recovery, the
@@ -46,8 +48,8 @@
 //!
 //! - The planner is told the friction; nothing here estimates it.
 //! - A plan is computed at once ([`Planner::plan`]), not yet as a job in pieces as the
-//!   stable inversion is: a 25 s plan takes 4 s to 13 s on the development machine
-//!   (about 0.12 s an iteration, 30 to 100 iterations), far beyond the budget of a
+//!   stable inversion is: a 25 s plan takes about 9 s on the development machine
+//!   (about 0.1 s an iteration, up to 100 iterations), far beyond the budget of a
 //!   sample.
 //! - A push that makes joint 2 slide where the plan has it stuck is left to the
 //!   tracker; recoveries that replan ([`Planner::plan_from`]) are an experiment
@@ -56,10 +58,8 @@
 use nalgebra::{Matrix4, RowVector4, Vector4};
 
 use super::tracker::{state_weight, Reference};
-use crate::model::{rk4, Pendubot, State};
+use crate::model::{rk4, rk4_jacobian, Pendubot, State};
 
-/// The central-difference step of the Jacobians of F (rad, rad/s, N·m).
-pub const JACOBIAN_STEP: f64 = 1e-6;
 /// The step lengths α the forward pass tries, in order.
 const STEP_LENGTHS: [f64; 6] = [1.0, 0.5, 0.25, 0.1, 0.03, 0.01];
 /// The regularisation μ of Q_uu at the start, and its floor and ceiling.
@@ -143,22 +143,17 @@ fn step(model: &Pendubot, x: &State, tau1: f64, tau2: f64, h: f64, substeps: u32
     y
 }
 
-/// (A, B) of F at (x, τ1) by central differences.
+/// (A, B) of F at (x, τ1): the RK4 step's own sensitivities ([`rk4_jacobian`]).
 fn jacobians(p: &Problem, x: &State, tau1: f64) -> (Matrix4<f64>, Vector4<f64>) {
-    let e = JACOBIAN_STEP;
-    let mut a = Matrix4::zeros();
-    for j in 0..4 {
-        let (mut up, mut down) = (*x, *x);
-        up[j] += e;
-        down[j] -= e;
-        let (fu, fd) = (p.step(&up, tau1), p.step(&down, tau1));
-        for i in 0..4 {
-            a[(i, j)] = (fu[i] - fd[i]) / (2.0 * e);
-        }
-    }
-    let (fu, fd) = (p.step(x, tau1 + e), p.step(x, tau1 - e));
-    let b = Vector4::from_fn(|i, _| (fu[i] - fd[i]) / (2.0 * e));
-    (a, b)
+    let planner = p.planner;
+    rk4_jacobian(
+        planner.model,
+        x,
+        tau1,
+        planner.joint2_torque,
+        planner.sample_time,
+        p.tuning().substeps,
+    )
 }
 
 fn vector(x: &State) -> Vector4<f64> {
