@@ -38,7 +38,10 @@
 //! ∫ φ̇ p2 + ∫ φ ∂L/∂θ2  =  c ∫ φ tanh(θ̇2/v)   (n_w = c e_w),
 //! ```
 //!
-//! and ĉ = Σ n_w e_w / Σ e_w². A long window across a stick (the viscous estimator's)
+//! and ĉ = Σ n_w e_w / Σ e_w². With a viscous term too, n_w = b d_w + c e_w with
+//! d_w = ∫ φ θ̇2, and [`CoulombEstimator::estimate_with_viscous`] solves the 2 × 2
+//! least squares for (b̂, ĉ), from windows that slide at different speeds. A long
+//! window across a stick (the viscous estimator's)
 //! takes the stuck joint's creep for friction: with the stuck probe of
 //! docs/FRICTION.md it read c 9–26 % low. φ is sin⁴, not sin², so that φ̈ too vanishes
 //! at the window's ends: the sum over the samples is then exact to O(h⁴), where with
@@ -187,6 +190,10 @@ pub struct CoulombSums {
     ne: f64,
     /// Σ e_w².
     ee: f64,
+    /// Σ n_w d_w, Σ d_w e_w and Σ d_w², with d_w = ∫ φ θ̇2: the viscous term's.
+    nd: f64,
+    de: f64,
+    dd: f64,
     /// Windows taken.
     windows: u32,
 }
@@ -198,6 +205,9 @@ impl Default for CoulombSums {
             samples: 0,
             ne: 0.0,
             ee: 0.0,
+            nd: 0.0,
+            de: 0.0,
+            dd: 0.0,
             windows: 0,
         }
     }
@@ -259,7 +269,7 @@ impl CoulombEstimator {
         }
         let Betas { b2, b3, b5, .. } = self.betas;
         let omega = PI / (COULOMB_WINDOW as f64 * h);
-        let (mut n, mut e) = (0.0, 0.0);
+        let (mut n, mut e, mut d) = (0.0, 0.0, 0.0);
         for j in window {
             let (sin, cos) = (omega * (j - 2) as f64 * h).sin_cos();
             let phi = sin.powi(4);
@@ -270,15 +280,36 @@ impl CoulombEstimator {
             let dl_dtheta2 = -b3 * theta2.sin() * (w1 * w1 + w1 * w2) - b5 * self.g * (theta1 + theta2).cos();
             n += (dphi * p2 + phi * dl_dtheta2) * h;
             e += phi * (w2 / self.velocity).tanh() * h;
+            d += phi * w2 * h;
         }
         sums.ne += n * e;
         sums.ee += e * e;
+        sums.nd += n * d;
+        sums.de += d * e;
+        sums.dd += d * d;
         sums.windows += 1;
     }
 
     /// ĉ (N·m) from `sums`, or None while joint 2 has not slid through a window.
     pub fn estimate(&self, sums: &CoulombSums) -> Option<f64> {
         (sums.windows > 0).then(|| sums.ne / sums.ee)
+    }
+
+    /// (b̂, ĉ) (N·m·s/rad, N·m) of a joint 2 with viscous and Coulomb friction from
+    /// the same windows, n_w = b d_w + c e_w with d_w = ∫ φ θ̇2, by least squares; or
+    /// None while the windows cannot tell the two apart: fewer than two, or a
+    /// normal matrix whose determinant is below 10⁻⁶ of the product of its diagonal
+    /// (the windows' rates nearly in proportion to their tanh, as where every window
+    /// slides at one speed).
+    pub fn estimate_with_viscous(&self, sums: &CoulombSums) -> Option<(f64, f64)> {
+        let det = sums.dd * sums.ee - sums.de * sums.de;
+        let separable = sums.windows >= 2 && det > 1e-6 * sums.dd * sums.ee;
+        separable.then(|| {
+            (
+                (sums.nd * sums.ee - sums.ne * sums.de) / det,
+                (sums.ne * sums.dd - sums.nd * sums.de) / det,
+            )
+        })
     }
 }
 
@@ -287,14 +318,15 @@ mod tests {
     use super::*;
     use crate::model::{rk4, Friction, Pendubot};
 
-    /// ĉ and the windows taken, for a plant with joint-2 Coulomb friction `c`
-    /// driven from the upright rest by τ1 = `amplitude` sin(2π t / 0.4 s) over 0.8 s.
-    fn estimate(c: f64, amplitude: f64) -> (Option<f64>, u32) {
+    /// The estimator and its sums for a plant with joint-2 viscous friction `b` and
+    /// Coulomb friction `c`, driven from the upright rest by
+    /// τ1 = `amplitude` sin(2π t / 0.4 s) over 0.8 s.
+    fn driven(b: f64, c: f64, amplitude: f64) -> (CoulombEstimator, CoulombSums) {
         let params = crate::PhysicalParams::default();
         let friction = Friction {
+            viscous: [0.0, b],
             coulomb: [0.0, c],
             coulomb_velocity: 0.01,
-            ..Friction::default()
         };
         let plant = Pendubot::new(&params, friction);
         let (mut x, tau_rest) = plant.upright_rest(0.0);
@@ -305,7 +337,36 @@ mod tests {
             let tau = tau_rest + amplitude * (std::f64::consts::TAU * f64::from(k) * 1e-3 / 0.4).sin();
             rk4(&plant, &mut x, tau, 0.0, 1e-3, 4);
         }
+        (estimator, sums)
+    }
+
+    /// ĉ and the windows taken, for a plant with joint-2 Coulomb friction `c` only.
+    fn estimate(c: f64, amplitude: f64) -> (Option<f64>, u32) {
+        let (estimator, sums) = driven(0.0, c, amplitude);
         (estimator.estimate(&sums), sums.windows())
+    }
+
+    #[test]
+    fn viscous_and_coulomb_friction_together_are_told_apart() {
+        for (b, c) in [(0.012, 0.0304), (0.024, 0.0038), (0.0024, 0.076)] {
+            let (estimator, sums) = driven(b, c, 1.5);
+            let (b_hat, c_hat) = estimator.estimate_with_viscous(&sums).expect("separable windows");
+            assert!((b_hat - b).abs() < 0.01 * b, "b = {b}, c = {c}: b̂ = {b_hat}");
+            assert!((c_hat - c).abs() < 0.01 * c, "b = {b}, c = {c}: ĉ = {c_hat}");
+            // The Coulomb-only estimate takes the viscous torque for Coulomb's.
+            let alone = estimator.estimate(&sums).unwrap();
+            assert!(
+                (alone - c).abs() > 0.05 * c,
+                "b = {b}, c = {c}: ĉ alone = {alone}"
+            );
+        }
+        // Coulomb friction alone: b̂ ≈ 0.
+        let (estimator, sums) = driven(0.0, 0.0304, 1.5);
+        let (b_hat, c_hat) = estimator.estimate_with_viscous(&sums).unwrap();
+        assert!(
+            b_hat.abs() < 1e-4 && (c_hat - 0.0304).abs() < 1e-4 * 3.0,
+            "b̂ {b_hat}, ĉ {c_hat}"
+        );
     }
 
     #[test]
