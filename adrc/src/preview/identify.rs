@@ -122,6 +122,13 @@ impl Probe {
 /// estimator's whole state, kept by its caller.
 pub type WindowSums = [[f64; 2]; 2];
 
+/// ∂L/∂θ2 = −β3 sin θ2 (θ̇1² + θ̇1 θ̇2) − G2(q) of the joint-2 row (module docs),
+/// with `s2` = sin θ2 and the rates [θ̇1, θ̇2]: what both estimators integrate.
+fn lagrangian_theta2(betas: &Betas, g: f64, theta1: f64, theta2: f64, s2: f64, rates: [f64; 2]) -> f64 {
+    let [w1, w2] = rates;
+    -betas.b3 * s2 * (w1 * w1 + w1 * w2) - betas.b5 * g * (theta1 + theta2).cos()
+}
+
 /// The estimate of b from the probe's windows (module docs). It keeps no state:
 /// the sums are the caller's ([`WindowSums`], zero at the start).
 #[derive(Debug, Clone, PartialEq)]
@@ -147,12 +154,11 @@ impl ViscousEstimator {
     /// Adds the sample at `t` to `sums`: the measured angles and the estimated rates
     /// [θ̇1, θ̇2] (rectangle rule).
     pub fn update(&self, sums: &mut WindowSums, t: f64, theta1: f64, theta2: f64, rates: [f64; 2]) {
-        let Betas { b2, b3, b5, .. } = self.betas;
+        let Betas { b2, b3, .. } = self.betas;
         let delta1 = theta1 - FRAC_PI_2;
         let (s2, c2) = theta2.sin_cos();
-        let [w1, w2] = rates;
-        let g2 = b5 * self.g * (theta1 + theta2).cos();
-        let dl_dtheta2 = -b3 * s2 * (w1 * w1 + w1 * w2) - g2;
+        let [_, w2] = rates;
+        let dl_dtheta2 = lagrangian_theta2(&self.betas, self.g, theta1, theta2, s2, rates);
         let q = b2 * (theta1 + theta2) + b3 * c2 * delta1;
         for (&(t0, t1), [n, d]) in self.windows.iter().zip(sums.iter_mut()) {
             if !(t0..=t1).contains(&t) {
@@ -259,25 +265,26 @@ impl CoulombEstimator {
         let rate = |j: usize, i: usize| {
             (8.0 * (angle(j + 1)[i] - angle(j - 1)[i]) - (angle(j + 2)[i] - angle(j - 2)[i])) / (12.0 * h)
         };
-        let window = 2..=2 + COULOMB_WINDOW;
-        let sign = rate(2, 1).signum();
-        let slides = window
-            .clone()
-            .all(|j| rate(j, 1).abs() > COULOMB_SLIDING * self.velocity && rate(j, 1).signum() == sign);
+        // The rates of the window's samples (sample i is angle(i + 2)), once.
+        let rates: [[f64; 2]; COULOMB_WINDOW + 1] = std::array::from_fn(|i| [rate(i + 2, 0), rate(i + 2, 1)]);
+        let sign = rates[0][1].signum();
+        let slides = rates
+            .iter()
+            .all(|&[_, w2]| w2.abs() > COULOMB_SLIDING * self.velocity && w2.signum() == sign);
         if !slides {
             return;
         }
-        let Betas { b2, b3, b5, .. } = self.betas;
+        let Betas { b2, b3, .. } = self.betas;
         let omega = PI / (COULOMB_WINDOW as f64 * h);
         let (mut n, mut e, mut d) = (0.0, 0.0, 0.0);
-        for j in window {
-            let (sin, cos) = (omega * (j - 2) as f64 * h).sin_cos();
+        for (i, &[w1, w2]) in rates.iter().enumerate() {
+            let (sin, cos) = (omega * i as f64 * h).sin_cos();
             let phi = sin.powi(4);
             let dphi = 4.0 * omega * sin.powi(3) * cos;
-            let [theta1, theta2] = angle(j);
-            let (w1, w2) = (rate(j, 0), rate(j, 1));
-            let p2 = b2 * (w1 + w2) + b3 * theta2.cos() * w1;
-            let dl_dtheta2 = -b3 * theta2.sin() * (w1 * w1 + w1 * w2) - b5 * self.g * (theta1 + theta2).cos();
+            let [theta1, theta2] = angle(i + 2);
+            let (s2, c2) = theta2.sin_cos();
+            let p2 = b2 * (w1 + w2) + b3 * c2 * w1;
+            let dl_dtheta2 = lagrangian_theta2(&self.betas, self.g, theta1, theta2, s2, [w1, w2]);
             n += (dphi * p2 + phi * dl_dtheta2) * h;
             e += phi * (w2 / self.velocity).tanh() * h;
             d += phi * w2 * h;
