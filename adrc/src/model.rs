@@ -48,6 +48,23 @@ impl Friction {
         [f(0), f(1)]
     }
 
+    /// The friction torques at joint rates `rates`, as [`Self::torque`] gives them, and
+    /// their slopes ∂τ_f,i/∂θ̇_i = viscous_i + (coulomb_i/v)(1 − tanh²(θ̇_i/v)), with
+    /// one tanh a joint.
+    pub fn torque_and_slope(&self, rates: [f64; 2]) -> ([f64; 2], [f64; 2]) {
+        let (mut torque, mut slope) = ([0.0; 2], [0.0; 2]);
+        for i in 0..2 {
+            torque[i] = self.viscous[i] * rates[i];
+            slope[i] = self.viscous[i];
+            if self.coulomb[i] != 0.0 {
+                let t = (rates[i] / self.coulomb_velocity).tanh();
+                torque[i] += self.coulomb[i] * t;
+                slope[i] += self.coulomb[i] / self.coulomb_velocity * (1.0 - t * t);
+            }
+        }
+        (torque, slope)
+    }
+
     /// Whether any friction term is on.
     pub fn is_off(&self) -> bool {
         self.viscous == [0.0; 2] && self.coulomb == [0.0; 2]
@@ -232,7 +249,8 @@ impl Pendubot {
     /// ∂q̈/∂z = M⁻¹ (∂r/∂z − (∂M/∂z) q̈),   ∂M/∂θ2 = −β3 sin θ2 [[2, 1], [1, 0]],
     /// ```
     ///
-    /// M depending on θ2 only, and τ_f,i' = viscous_i + (coulomb_i/v)(1 − tanh²(θ̇_i/v)).
+    /// M depending on θ2 only, and the friction's slopes from
+    /// [`Friction::torque_and_slope`].
     pub fn derivative_jacobian(
         &self,
         x: &State,
@@ -254,19 +272,10 @@ impl Pendubot {
         let mut r2 = tau2 - h * w1 * w1 - b5 * g * c12;
         let mut slope = [0.0; 2];
         if !self.friction.is_off() {
-            let [f1, f2] = self.friction.torque([w1, w2]);
+            let ([f1, f2], slopes) = self.friction.torque_and_slope([w1, w2]);
             r1 -= f1;
             r2 -= f2;
-            let fr = &self.friction;
-            for (i, w) in [w1, w2].into_iter().enumerate() {
-                let t = (w / fr.coulomb_velocity).tanh();
-                slope[i] = fr.viscous[i]
-                    + if fr.coulomb[i] != 0.0 {
-                        fr.coulomb[i] / fr.coulomb_velocity * (1.0 - t * t)
-                    } else {
-                        0.0
-                    };
-            }
+            slope = slopes;
         }
         let det = m11 * m22 - m12 * m12;
         let solve = |v1: f64, v2: f64| [(m22 * v1 - m12 * v2) / det, (m11 * v2 - m12 * v1) / det];
