@@ -95,11 +95,16 @@ impl GuessedProbe {
         }
     }
 
+    /// The tracked law's reference state at the next sample.
+    fn reference_state(&self) -> adrc::model::State {
+        let r = self.tracking.tracker.reference();
+        r.states[r.index(self.tracking.sample)]
+    }
+
     /// The reference's rates [θ̇1, θ̇2] at the next sample, as the preview feeds its
     /// viscous estimator.
     pub fn reference_rates(&self) -> [f64; 2] {
-        let r = self.tracking.tracker.reference();
-        let x = r.states[r.index(self.tracking.sample)];
+        let x = self.reference_state();
         [x[2], x[3]]
     }
 
@@ -122,8 +127,7 @@ impl GuessedProbe {
 
     /// The estimate of the next sample, absolute: [θ1, θ2, θ̇1, θ̇2, d1].
     pub fn absolute_estimate(&self) -> [f64; 5] {
-        let r = self.tracking.tracker.reference();
-        let x = r.states[r.index(self.tracking.sample)];
+        let x = self.reference_state();
         let e = self.tracking.estimate;
         [x[0] + e[0], x[1] + e[1], x[2] + e[2], x[3] + e[3], e[4]]
     }
