@@ -2,11 +2,13 @@
 //! schedule's first move (6 s, 6 000 samples) with 0.038 N·m of Coulomb friction on
 //! joint 2, from the frictionless inversion, to convergence. The work is the same at
 //! every run (the plan is deterministic); the bench prints the iterations it takes.
+//! Twice: a plan step a sample (the default), and plan steps of 10 samples
+//! (`PlanTuning::stride`).
 
 use std::hint::black_box;
 
 use adrc::model::{Friction, Pendubot};
-use adrc::preview::{stable_inversion, Planner};
+use adrc::preview::{stable_inversion, PlanTuning, Planner};
 use adrc::{Linearization, PhysicalParams, Schedule};
 use criterion::{criterion_group, criterion_main, Criterion};
 
@@ -26,17 +28,32 @@ fn plan(c: &mut Criterion) {
         },
     );
     let c_f1 = Linearization::new(&params).unwrap().flat_theta1_coefficient();
-    let planner = Planner::new(&told, c_f1, 1e-3, Some(5.5));
-    let once = planner.plan(&guess).unwrap();
-    println!(
-        "the plan: {} accepted FDDP iterations (at most {})",
-        once.accepted, planner.tuning.iterations
-    );
+    let every_sample = Planner::new(&told, c_f1, 1e-3, Some(5.5));
+    let ten_samples = Planner {
+        tuning: PlanTuning {
+            stride: 10,
+            ..every_sample.tuning
+        },
+        ..every_sample
+    };
     let mut group = c.benchmark_group("plan");
     group.sample_size(10);
-    group.bench_function("first move, 6 000 samples, coulomb 0.038", |b| {
-        b.iter(|| black_box(planner.plan(black_box(&guess)).unwrap()))
-    });
+    for (name, planner) in [
+        ("first move, 6 000 samples, coulomb 0.038", every_sample),
+        ("first move, 600 steps of 10 samples, coulomb 0.038", ten_samples),
+    ] {
+        let once = planner.plan(&guess).unwrap();
+        println!(
+            "{name}: {} accepted FDDP iterations (at most {}), max |e_f| {:.5} rad, cost {:.3}",
+            once.accepted,
+            planner.tuning.iterations,
+            once.reference.max_flat_error(c_f1),
+            once.cost
+        );
+        group.bench_function(name, |b| {
+            b.iter(|| black_box(planner.plan(black_box(&guess)).unwrap()))
+        });
+    }
     group.finish();
 }
 

@@ -28,19 +28,23 @@
 //!    at a δθ̇2 of `PROBE_SLIDE` rad/s (default 0.025; `common::stuck_probe`), on the
 //!    plant of PLANT_C. At the takeover (3.2 s) it estimates c from the windows in
 //!    which joint 2 slid (`CoulombEstimator`), and every plan, estimate and recovery
-//!    after is for that ĉ (C is then unused). No window: ĉ = 0.
+//!    after is for that ĉ (C is then unused). No window: ĉ = 0;
+//! 8. `STRIDE` is the samples a step of the schedule's plan spans (default 1;
+//!    `PlanTuning::stride`, with 4 RK4 sub-steps a plan step when it is above 1),
+//!    and `RECOVERY_STRIDE` that of the recovery plans (default STRIDE).
 //!
 //! The estimator is the model itself with the told friction (RK4), corrected by the
 //! steady-state Kalman gain of the frictionless rest. Every plan is computed at
 //! once (seconds each): an experiment, not a controller.
 //!
 //! ```text
-//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP] [PLANT_C] [PROBE] [PROBE_SLIDE]
+//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP] [PLANT_C] [PROBE] [PROBE_SLIDE] [STRIDE] [RECOVERY_STRIDE]
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 2 6 0      # catch, then one plan
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20        # receding horizon
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20 10 1e-3 # and d2
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20 10 1e-3 1e5 0.1 # stuck, early
 //! cargo run --release -p adrc --example plan_recovery -- 0 0 3 0.1 20 10 1e-3 1e5 0.1 0.0152 0.019 # not told
+//! cargo run --release -p adrc --example plan_recovery -- 0 0 3 0.1 20 10 1e-3 1e5 0.1 0.0152 0.019 0.025 10 # plan steps of 10 ms
 //! ```
 
 mod common {
@@ -77,9 +81,11 @@ fn main() {
             .map_or(default, |s| s.parse().expect("a number"))
     };
     let (c, catch_s, horizon, every) = (arg(1, 0.0038), arg(2, 2.0), arg(3, 6.0), arg(4, 0.0));
+    let stride = arg(13, 1.0) as usize;
     let recovery_tuning = PlanTuning {
         iterations: arg(5, 100.0) as usize,
         q_flat: arg(6, 10.0),
+        stride: arg(14, stride as f64) as usize,
         ..PlanTuning::default()
     };
     let q_push = arg(7, 0.0);
@@ -126,7 +132,9 @@ fn main() {
         tuning: &tuning,
     };
     let guess = stable_inversion(&params, smooth, &schedule, TS, 25.0).unwrap();
-    let schedule_plan = Planner::new(&told, c_f1, TS, Some(LIMIT)).plan(&guess).unwrap();
+    let mut schedule_planner = Planner::new(&told, c_f1, TS, Some(LIMIT));
+    schedule_planner.tuning.stride = stride;
+    let schedule_plan = schedule_planner.plan(&guess).unwrap();
     let r = &schedule_plan.reference;
     // f* of the schedule, against which e_f is measured whatever the tracker follows.
     let schedule_flat = r.flat.clone();

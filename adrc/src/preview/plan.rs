@@ -44,16 +44,31 @@
 //! The plan's states, torques and Jacobians A_k, B_k are then what the preview
 //! tracker's TV-LQR and estimator are built on ([`super::PreviewLqr::along`]).
 //!
+//! **Coarse steps** ([`PlanTuning::stride`] m > 1). FDDP plans on every m-th sample:
+//! F is then `stride_substeps` RK4 steps over m T_s with τ1 held (a shorter last step
+//! takes the samples left, with its share of the sub-steps), the target x*, f* is
+//! taken at the steps' first samples and τ* is its mean over each step, and the
+//! running cost of a step is weighted by the m samples it spans, so that J still
+//! sums over the samples. The final rollout goes a sample at a time (F of one
+//! sample, `substeps` sub-steps): within step k,
+//! τ_j = ū_k + K_k (x_j − x̄_j), with x̄_j the samples of x̄_k under ū_k. So the plan
+//! is a trajectory of the sampled model whatever the stride, and its A_k, B_k are
+//! those of every sample. The work of an iteration falls by about m · `substeps` /
+//! `stride_substeps` (5 at m = 10), and FDDP converges in fewer iterations on fewer
+//! points (docs/FRICTION.md gives the measured figures).
+//!
 //! # Limits
 //!
 //! - The planner is told the friction; nothing here estimates it.
 //! - A plan is computed at once ([`Planner::plan`]), not yet as a job in pieces as the
 //!   stable inversion is: a 25 s plan takes about 9 s on the development machine
-//!   (about 0.1 s an iteration, up to 100 iterations), far beyond the budget of a
-//!   sample.
+//!   (about 0.1 s an iteration, up to 100 iterations) with a plan step a sample, and
+//!   some 1–2 s with steps of 10 samples, far beyond the budget of a sample.
 //! - A push that makes joint 2 slide where the plan has it stuck is left to the
 //!   tracker; recoveries that replan ([`Planner::plan_from`]) are an experiment
 //!   (`adrc/examples/plan_recovery.rs`, docs/FRICTION.md).
+
+use std::borrow::Cow;
 
 use nalgebra::{Matrix4, RowVector4, Vector4};
 
@@ -87,8 +102,16 @@ pub struct PlanTuning {
     /// FDDP stops when the plan is feasible and a step lowered the merit by less
     /// than this fraction of it.
     pub tolerance: f64,
-    /// RK4 sub-steps of F per sample.
+    /// RK4 sub-steps of F per sample, and of the final rollout.
     pub substeps: u32,
+    /// Samples a step of the plan spans (1: every sample). With m > 1 FDDP plans on
+    /// every m-th sample with F over m T_s ([`Self::stride_substeps`] RK4 sub-steps),
+    /// τ1 held over each step, and the final rollout steps every sample (module
+    /// docs, "Coarse steps").
+    pub stride: usize,
+    /// RK4 sub-steps of F over a plan step of `stride` samples, when `stride` > 1
+    /// (a shorter last step gets its share, at least one).
+    pub stride_substeps: u32,
 }
 
 impl Default for PlanTuning {
@@ -105,6 +128,8 @@ impl Default for PlanTuning {
             iterations: 100,
             tolerance: 1e-6,
             substeps: 2,
+            stride: 1,
+            stride_substeps: 4,
         }
     }
 }
@@ -143,44 +168,91 @@ fn step(model: &Pendubot, x: &State, tau1: f64, tau2: f64, h: f64, substeps: u32
     y
 }
 
-/// (A, B) of F at (x, τ1): the RK4 step's own sensitivities ([`rk4_jacobian`]).
-fn jacobians(p: &Problem, x: &State, tau1: f64) -> (Matrix4<f64>, Vector4<f64>) {
-    let planner = p.planner;
-    rk4_jacobian(
-        planner.model,
-        x,
-        tau1,
-        planner.joint2_torque,
-        planner.sample_time,
-        p.tuning().substeps,
-    )
-}
-
 fn vector(x: &State) -> Vector4<f64> {
     Vector4::new(x[0], x[1], x[2], x[3])
 }
 
-/// The problem of one plan: the model, the target and the weights.
+/// The problem of one plan: the model, the target at the plan's points, the spans
+/// of its steps and the weights.
 struct Problem<'a> {
     planner: &'a Planner<'a>,
-    target: &'a Reference,
+    /// The target at the plan's points: every `stride`-th sample, and the last; the
+    /// torque of a step is the mean of the target's over the samples it spans.
+    target: Cow<'a, Reference>,
+    /// The samples a plan step spans (1: every sample).
+    stride: usize,
+    /// The samples each plan step spans: `stride`, but for a shorter last one.
+    spans: Vec<usize>,
     q: Matrix4<f64>,
 }
 
-impl Problem<'_> {
+impl<'a> Problem<'a> {
+    /// The problem towards `target` (a point a sample) on the points of a plan of
+    /// `stride`.
+    fn new(planner: &'a Planner<'a>, target: &'a Reference, q: Matrix4<f64>, stride: usize) -> Self {
+        let n = target.states.len() - 1;
+        let stride = stride.max(1);
+        let spans = spans(n, stride);
+        Self {
+            planner,
+            stride,
+            // At stride 1 the plan's points are the samples: the target itself.
+            target: if stride == 1 {
+                Cow::Borrowed(target)
+            } else {
+                Cow::Owned(at_plan_points(target, &spans))
+            },
+            spans,
+            q,
+        }
+    }
+
     fn tuning(&self) -> &PlanTuning {
         &self.planner.tuning
     }
 
-    fn step(&self, x: &State, tau1: f64) -> State {
-        let p = self.planner;
+    /// The length (s) and RK4 sub-steps of plan step `k`.
+    fn span(&self, k: usize) -> (f64, u32) {
+        let (p, tuning) = (self.planner, self.tuning());
+        if self.stride <= 1 {
+            return (p.sample_time, tuning.substeps);
+        }
+        let samples = self.spans[k];
+        let share = (u64::from(tuning.stride_substeps) * samples as u64).div_ceil(self.stride as u64);
+        let substeps = u32::try_from(share).unwrap_or(u32::MAX).max(1);
+        (p.sample_time * samples as f64, substeps)
+    }
+
+    /// The weight of plan step `k`'s running cost: the samples it spans, so that J
+    /// sums over the samples whatever the stride (1 at stride 1).
+    fn weight(&self, k: usize) -> f64 {
+        self.spans[k] as f64
+    }
+
+    /// F of plan step `k`.
+    fn step(&self, k: usize, x: &State, tau1: f64) -> State {
+        let (h, substeps) = self.span(k);
         step(
-            p.model,
+            self.planner.model,
             x,
             tau1,
-            p.joint2_torque,
-            p.sample_time,
-            self.tuning().substeps,
+            self.planner.joint2_torque,
+            h,
+            substeps,
+        )
+    }
+
+    /// (A, B) of F of plan step `k` at (x, τ1): the RK4 step's own sensitivities
+    /// ([`rk4_jacobian`]).
+    fn jacobians(&self, k: usize, x: &State, tau1: f64) -> (Matrix4<f64>, Vector4<f64>) {
+        let (h, substeps) = self.span(k);
+        rk4_jacobian(
+            self.planner.model,
+            x,
+            tau1,
+            self.planner.joint2_torque,
+            h,
+            substeps,
         )
     }
 
@@ -195,25 +267,77 @@ impl Problem<'_> {
         vector(x) - vector(&self.target.states[k])
     }
 
-    /// J of the trajectory (`xs`, `us`).
+    /// J of the trajectory (`xs`, `us`) on the plan's points.
     fn cost(&self, xs: &[State], us: &[f64]) -> f64 {
+        self.cost_against(&self.target, |k| self.weight(k), xs, us)
+    }
+
+    /// J of (`xs`, `us`) towards `target`, the running cost of point k weighted by
+    /// `weight(k)`.
+    fn cost_against(
+        &self,
+        target: &Reference,
+        weight: impl Fn(usize) -> f64,
+        xs: &[State],
+        us: &[f64],
+    ) -> f64 {
         let n = us.len();
+        let tuning = self.tuning();
         let running: f64 = (0..n)
             .map(|k| {
-                let dx = self.deviation(k, &xs[k]);
-                let du = us[k] - self.target.torques[k];
-                (dx.transpose() * self.q * dx)[0]
-                    + self.tuning().r * du * du
-                    + self.tuning().torque_limit * self.excess(us[k]).powi(2)
+                let dx = vector(&xs[k]) - vector(&target.states[k]);
+                let du = us[k] - target.torques[k];
+                weight(k)
+                    * ((dx.transpose() * self.q * dx)[0]
+                        + tuning.r * du * du
+                        + tuning.torque_limit * self.excess(us[k]).powi(2))
             })
             .sum();
-        running + self.tuning().terminal * self.deviation(n, &xs[n]).norm_squared()
+        let last = vector(&xs[n]) - vector(&target.states[n]);
+        running + tuning.terminal * last.norm_squared()
     }
 
     /// The merit of a trajectory: its cost and its defects.
     fn merit(&self, t: &Trajectory) -> f64 {
         let gaps: f64 = t.defects.iter().map(|d| d.abs().sum()).sum();
         self.cost(&t.xs, &t.us) + self.tuning().gap_weight * gaps
+    }
+}
+
+/// The samples each plan step spans, for `n` samples at `stride`: `stride` each,
+/// the last the rest.
+fn spans(n: usize, stride: usize) -> Vec<usize> {
+    let stride = stride.max(1);
+    (0..n.div_ceil(stride))
+        .map(|k| stride.min(n - k * stride))
+        .collect()
+}
+
+/// `r` (a point a sample) at the plan's points: the states and f* at the start of
+/// every step and at the end, the torques the mean over each step's samples (the
+/// last point keeps the last torque, if `r` has one).
+fn at_plan_points(r: &Reference, spans: &[usize]) -> Reference {
+    let n = r.states.len() - 1;
+    let starts: Vec<usize> = spans
+        .iter()
+        .scan(0, |start, &m| {
+            let k = *start;
+            *start += m;
+            Some(k)
+        })
+        .chain(std::iter::once(n))
+        .collect();
+    let mut torques: Vec<f64> = starts
+        .iter()
+        .zip(spans)
+        .map(|(&k, &m)| r.torques[k..k + m].iter().sum::<f64>() / m as f64)
+        .collect();
+    torques.extend(r.torques.get(n).copied());
+    Reference {
+        states: starts.iter().map(|&k| r.states[k]).collect(),
+        torques,
+        flat: starts.iter().map(|&k| r.flat[k]).collect(),
+        residual: r.residual,
     }
 }
 
@@ -256,19 +380,22 @@ fn backward(p: &Problem, t: &Trajectory, steps: &[(Matrix4<f64>, Vector4<f64>)],
     for k in (0..n).rev() {
         let (a, b) = &steps[k];
         let vx_next = vx + vxx * defects[k + 1];
-        let lx = p.q * p.deviation(k, &xs[k]) * 2.0;
+        let w = p.weight(k);
+        let lx = p.q * p.deviation(k, &xs[k]) * (2.0 * w);
         let excess = p.excess(us[k]);
-        let lu = 2.0 * p.tuning().r * (us[k] - p.target.torques[k]) + 2.0 * p.tuning().torque_limit * excess;
-        let luu = 2.0 * p.tuning().r
-            + if excess != 0.0 {
-                2.0 * p.tuning().torque_limit
-            } else {
-                0.0
-            };
+        let lu =
+            w * (2.0 * p.tuning().r * (us[k] - p.target.torques[k]) + 2.0 * p.tuning().torque_limit * excess);
+        let luu = w
+            * (2.0 * p.tuning().r
+                + if excess != 0.0 {
+                    2.0 * p.tuning().torque_limit
+                } else {
+                    0.0
+                });
         let qx = lx + a.transpose() * vx_next;
         let qu = lu + (b.transpose() * vx_next)[0];
         let vxx_b = vxx * b;
-        let qxx = p.q * 2.0 + a.transpose() * vxx * a;
+        let qxx = p.q * (2.0 * w) + a.transpose() * vxx * a;
         let qux = vxx_b.transpose() * a;
         let quu = luu + (b.transpose() * vxx_b)[0] + mu;
         if quu.is_nan() || quu <= 0.0 {
@@ -297,7 +424,7 @@ fn forward(p: &Problem, t: &Trajectory, pass: &Pass, alpha: f64) -> Option<Traje
     for k in 0..n {
         let dx = vector(&new_xs[k]) - vector(&xs[k]);
         let u = us[k] + alpha * pass.feedforward[k] + (pass.gains[k] * dx)[0];
-        let next = p.step(&new_xs[k], u);
+        let next = p.step(k, &new_xs[k], u);
         let defect = defects[k + 1] * (1.0 - alpha);
         let x = [
             next[0] - defect[0],
@@ -383,34 +510,58 @@ fn fddp(planner: &Planner, target: &Reference, first: &Reference) -> Result<Plan
     if points < 2 || !consistent {
         return Err(PlanError::Guess(points));
     }
-    let n = points - 1;
-    let p = Problem {
-        planner,
-        target,
-        q: state_weight(tuning.q, tuning.q_flat, c_f1),
-    };
-    let xs = first.states.clone();
-    // The first torques within the limit: the defects grow where they are cut,
-    // which FDDP closes as it closes the friction's.
-    let us: Vec<f64> = first.torques[..n].iter().map(|&u| u - p.excess(u)).collect();
-    let defects = std::iter::once(Vector4::zeros())
-        .chain((0..n).map(|k| vector(&p.step(&xs[k], us[k])) - vector(&xs[k + 1])))
-        .collect();
-    let mut t = Trajectory { xs, us, defects };
+    let q = state_weight(tuning.q, tuning.q_flat, c_f1);
+    let coarse = Problem::new(planner, target, q, tuning.stride);
+    let first = at_plan_points(first, &coarse.spans);
+    let start = coarse.trajectory(first.states, &first.torques);
+    let optimised = optimise(&coarse, start, tuning.iterations);
+    rollout(&coarse, target, &optimised)
+}
+
+/// What FDDP ends with: the last trajectory, the last backward pass (its gains
+/// close the final rollout's loop) and the iterations whose step was taken.
+struct Optimised {
+    trajectory: Trajectory,
+    pass: Option<Pass>,
+    accepted: usize,
+}
+
+impl Problem<'_> {
+    /// The first trajectory of FDDP from `states` at the plan's points and the
+    /// `torques` of its steps, cut to the limit: the defects grow where they are cut,
+    /// which FDDP closes as it closes the friction's.
+    fn trajectory(&self, xs: Vec<State>, torques: &[f64]) -> Trajectory {
+        let plan_steps = self.spans.len();
+        let us: Vec<f64> = torques[..plan_steps]
+            .iter()
+            .map(|&u| u - self.excess(u))
+            .collect();
+        let defects = std::iter::once(Vector4::zeros())
+            .chain((0..plan_steps).map(|k| vector(&self.step(k, &xs[k], us[k])) - vector(&xs[k + 1])))
+            .collect();
+        Trajectory { xs, us, defects }
+    }
+}
+
+/// FDDP (module docs) from `t`, `iterations` at most.
+fn optimise(p: &Problem, mut t: Trajectory, iterations: usize) -> Optimised {
+    let plan_steps = p.spans.len();
     let mut merit = p.merit(&t);
     let mut mu = MU_START;
     let mut accepted = 0;
     let mut last_pass = None;
-    for _ in 0..tuning.iterations {
-        let steps: Vec<_> = (0..n).map(|k| jacobians(&p, &t.xs[k], t.us[k])).collect();
-        let Some(pass) = backward(&p, &t, &steps, mu) else {
+    for _ in 0..iterations {
+        let steps: Vec<_> = (0..plan_steps)
+            .map(|k| p.jacobians(k, &t.xs[k], t.us[k]))
+            .collect();
+        let Some(pass) = backward(p, &t, &steps, mu) else {
             mu = (mu * 10.0).min(MU_MAX);
             continue;
         };
         let mut taken = false;
         let before = merit;
         for alpha in STEP_LENGTHS {
-            if let Some(next) = forward(&p, &t, &pass, alpha) {
+            if let Some(next) = forward(p, &t, &pass, alpha) {
                 let new_merit = p.merit(&next);
                 if new_merit < merit {
                     (t, merit) = (next, new_merit);
@@ -424,33 +575,81 @@ fn fddp(planner: &Planner, target: &Reference, first: &Reference) -> Result<Plan
             accepted += 1;
             mu = (mu / 3.0).max(MU_MIN);
             // Feasible, and the last step gained next to nothing: converged.
-            if t.is_feasible() && before - merit <= tuning.tolerance * merit {
+            if t.is_feasible() && before - merit <= p.tuning().tolerance * merit {
                 break;
             }
         } else {
             mu = (mu * 10.0).min(MU_MAX);
         }
     }
-    let max_defect = t.max_defect();
-    // The final rollout: closed loop around the last trajectory, from x_0.
+    Optimised {
+        trajectory: t,
+        pass: last_pass,
+        accepted,
+    }
+}
+
+/// The step of one sample: F of a plan of stride 1.
+fn sample_step(planner: &Planner, x: &State, tau1: f64) -> State {
+    let substeps = planner.tuning.substeps;
+    step(
+        planner.model,
+        x,
+        tau1,
+        planner.joint2_torque,
+        planner.sample_time,
+        substeps,
+    )
+}
+
+/// The plan: the closed-loop rollout around the optimised trajectory from x_0, a
+/// sample at a time, which makes it feasible (every plan point a step of the model
+/// from the one before). Within a plan step of several samples, the feedback of its
+/// gain acts at every sample on the deviation from x̄_k's own samples under ū_k.
+fn rollout(p: &Problem, target: &Reference, optimised: &Optimised) -> Result<Plan, PlanError> {
+    let planner = p.planner;
+    let t = &optimised.trajectory;
+    let n = target.states.len() - 1;
     let mut states = Vec::with_capacity(n + 1);
     let mut torques = Vec::with_capacity(n + 1);
     states.push(t.xs[0]);
-    for k in 0..n {
-        let dx = vector(&states[k]) - vector(&t.xs[k]);
-        let feedback = last_pass.as_ref().map_or(0.0, |pass| (pass.gains[k] * dx)[0]);
-        let u = t.us[k] + feedback;
-        let next = p.step(&states[k], u);
-        if !(u.is_finite() && next.iter().all(|v| v.is_finite())) {
-            return Err(PlanError::NotFinite(k));
+    for (k, &span) in p.spans.iter().enumerate() {
+        let start = states.len() - 1;
+        let mut planned = t.xs[k];
+        for j in start..start + span {
+            let dx = vector(&states[j]) - vector(&planned);
+            let feedback = optimised
+                .pass
+                .as_ref()
+                .map_or(0.0, |pass| (pass.gains[k] * dx)[0]);
+            let u = t.us[k] + feedback;
+            if span > 1 {
+                planned = sample_step(planner, &planned, t.us[k]);
+            }
+            let next = sample_step(planner, &states[j], u);
+            if !(u.is_finite() && next.iter().all(|v| v.is_finite())) {
+                return Err(PlanError::NotFinite(j));
+            }
+            torques.push(u);
+            states.push(next);
         }
-        torques.push(u);
-        states.push(next);
     }
     // The last point keeps the target's final torque (the rest's gravity torque).
-    torques.push(target.torques.get(n).copied().unwrap_or(t.us[n - 1]));
-    let steps = (0..=n).map(|k| jacobians(&p, &states[k], torques[k])).collect();
-    let cost = p.cost(&states, &torques[..n]);
+    let last = t.us[p.spans.len() - 1];
+    torques.push(target.torques.get(n).copied().unwrap_or(last));
+    let (h, substeps) = (planner.sample_time, planner.tuning.substeps);
+    let sample_jacobians = |k: usize| {
+        rk4_jacobian(
+            planner.model,
+            &states[k],
+            torques[k],
+            planner.joint2_torque,
+            h,
+            substeps,
+        )
+    };
+    let steps = (0..=n).map(sample_jacobians).collect();
+    let cost = p.cost_against(target, |_| 1.0, &states, &torques[..n]);
     Ok(Plan {
         reference: Reference {
             states,
@@ -460,8 +659,8 @@ fn fddp(planner: &Planner, target: &Reference, first: &Reference) -> Result<Plan
         },
         steps,
         cost,
-        max_defect,
-        accepted,
+        max_defect: t.max_defect(),
+        accepted: optimised.accepted,
     })
 }
 
@@ -718,6 +917,73 @@ mod tests {
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
         assert!(apart > 1e-3, "max |Δτ1| {apart}");
+    }
+
+    /// A plan of 10-sample steps (F over 10 ms in 4 RK4 sub-steps, τ1 held over a
+    /// step) is still a trajectory of the model a sample at a time, to the bit, that
+    /// holds f within 0.01 rad; FDDP takes fewer iterations on its 600 points than on
+    /// the 6 000 samples, to a cost within 5 % of theirs (1 % above it here).
+    #[test]
+    fn a_plan_of_ten_sample_steps_is_a_trajectory_of_every_sample() {
+        let (told, guess, c_f1) = problem(0.038);
+        let fine = Planner::new(&told, c_f1, 1e-3, Some(5.5));
+        let coarse = Planner {
+            tuning: PlanTuning {
+                stride: 10,
+                ..fine.tuning
+            },
+            ..fine
+        };
+        let plan = coarse.plan(&guess).unwrap();
+        let r = &plan.reference;
+        assert_eq!(r.states.len(), guess.states.len());
+        assert_eq!(plan.steps.len(), r.states.len());
+        assert_holds_f_as_a_rollout(&told, r, 0.0, c_f1);
+        let every_sample = fine.plan(&guess).unwrap();
+        assert!(
+            plan.accepted < every_sample.accepted,
+            "{} against {}",
+            plan.accepted,
+            every_sample.accepted
+        );
+        assert!(
+            plan.cost < 1.05 * every_sample.cost,
+            "{} against {}",
+            plan.cost,
+            every_sample.cost
+        );
+    }
+
+    /// The steps of a plan whose samples are not a multiple of its stride: all of
+    /// `stride` but the last, which takes the rest; its target torque is the mean over
+    /// each step's samples. A plan of 1 005 samples at stride 10 ends on the last
+    /// sample, every point a step of the one before.
+    #[test]
+    fn the_last_plan_step_takes_the_samples_left() {
+        assert_eq!(spans(25, 10), vec![10, 10, 5]);
+        assert_eq!(spans(20, 10), vec![10, 10]);
+        assert_eq!(spans(3, 1), vec![1, 1, 1]);
+        let (told, mut guess, c_f1) = problem(0.038);
+        guess.states.truncate(1006);
+        guess.flat.truncate(1006);
+        guess.torques.truncate(1006);
+        let spans = spans(1005, 10);
+        let points = at_plan_points(&guess, &spans);
+        assert_eq!(points.states.len(), 102);
+        assert_eq!(points.states[101], guess.states[1005]);
+        let mean = guess.torques[1000..1005].iter().sum::<f64>() / 5.0;
+        assert_eq!(points.torques[100], mean);
+        assert_eq!(points.torques[101], guess.torques[1005]);
+        let planner = Planner {
+            tuning: PlanTuning {
+                stride: 10,
+                ..PlanTuning::default()
+            },
+            ..Planner::new(&told, c_f1, 1e-3, Some(5.5))
+        };
+        let plan = planner.plan(&guess).unwrap();
+        assert_eq!(plan.reference.states.len(), 1006);
+        assert_holds_f_as_a_rollout(&told, &plan.reference, 0.0, c_f1);
     }
 
     #[test]
