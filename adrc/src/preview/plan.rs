@@ -229,31 +229,19 @@ impl<'a> Problem<'a> {
         self.spans[k] as f64
     }
 
-    /// F of plan step `k`.
+    /// F of plan step `k`, with the joint-2 torque of its first sample.
     fn step(&self, k: usize, x: &State, tau1: f64) -> State {
         let (h, substeps) = self.span(k);
-        step(
-            self.planner.model,
-            x,
-            tau1,
-            self.planner.joint2_torque,
-            h,
-            substeps,
-        )
+        let tau2 = self.planner.joint2_at(k * self.stride);
+        step(self.planner.model, x, tau1, tau2, h, substeps)
     }
 
     /// (A, B) of F of plan step `k` at (x, τ1): the RK4 step's own sensitivities
     /// ([`rk4_jacobian`]).
     fn jacobians(&self, k: usize, x: &State, tau1: f64) -> (Matrix4<f64>, Vector4<f64>) {
         let (h, substeps) = self.span(k);
-        rk4_jacobian(
-            self.planner.model,
-            x,
-            tau1,
-            self.planner.joint2_torque,
-            h,
-            substeps,
-        )
+        let tau2 = self.planner.joint2_at(k * self.stride);
+        rk4_jacobian(self.planner.model, x, tau1, tau2, h, substeps)
     }
 
     /// τ1 beyond the command limit: τ1 − sat τ1.
@@ -458,9 +446,13 @@ pub struct Planner<'a> {
     pub sample_time: f64,
     /// The command limit (N·m) beyond which τ1 is penalised (w_τ); `None`: none.
     pub torque_limit: Option<f64>,
-    /// A torque on joint 2 (N·m) held over the whole plan: an estimate of a push
-    /// (0: none).
+    /// A torque on joint 2 (N·m) at the plan's start: an estimate of a push (0:
+    /// none).
     pub joint2_torque: f64,
+    /// The time constant T (s, positive) over which that torque decays over the
+    /// plan, as exp(−t/T) from the plan's start; `f64::INFINITY` (the default): held
+    /// over the whole plan.
+    pub joint2_time_constant: f64,
     /// The weights and iterations.
     pub tuning: PlanTuning,
 }
@@ -475,8 +467,16 @@ impl<'a> Planner<'a> {
             sample_time,
             torque_limit,
             joint2_torque: 0.0,
+            joint2_time_constant: f64::INFINITY,
             tuning: PlanTuning::default(),
         }
+    }
+
+    /// The joint-2 torque the plan holds over sample `k` (N·m): `joint2_torque`
+    /// decayed over k samples (exactly `joint2_torque` when it is held).
+    fn joint2_at(&self, k: usize) -> f64 {
+        let t = k as f64 * self.sample_time;
+        self.joint2_torque * (-t / self.joint2_time_constant).exp()
     }
 
     /// The plan from `guess`, the frictionless stable inversion of the schedule
@@ -589,17 +589,10 @@ fn optimise(p: &Problem, mut t: Trajectory, iterations: usize) -> Optimised {
     }
 }
 
-/// The step of one sample: F of a plan of stride 1.
-fn sample_step(planner: &Planner, x: &State, tau1: f64) -> State {
-    let substeps = planner.tuning.substeps;
-    step(
-        planner.model,
-        x,
-        tau1,
-        planner.joint2_torque,
-        planner.sample_time,
-        substeps,
-    )
+/// The step of sample `k`: F of a plan of stride 1.
+fn sample_step(planner: &Planner, k: usize, x: &State, tau1: f64) -> State {
+    let (tau2, substeps) = (planner.joint2_at(k), planner.tuning.substeps);
+    step(planner.model, x, tau1, tau2, planner.sample_time, substeps)
 }
 
 /// The plan: the closed-loop rollout around the optimised trajectory from x_0, a
@@ -624,9 +617,9 @@ fn rollout(p: &Problem, target: &Reference, optimised: &Optimised) -> Result<Pla
                 .map_or(0.0, |pass| (pass.gains[k] * dx)[0]);
             let u = t.us[k] + feedback;
             if span > 1 {
-                planned = sample_step(planner, &planned, t.us[k]);
+                planned = sample_step(planner, j, &planned, t.us[k]);
             }
-            let next = sample_step(planner, &states[j], u);
+            let next = sample_step(planner, j, &states[j], u);
             if !(u.is_finite() && next.iter().all(|v| v.is_finite())) {
                 return Err(PlanError::NotFinite(j));
             }
@@ -639,14 +632,8 @@ fn rollout(p: &Problem, target: &Reference, optimised: &Optimised) -> Result<Pla
     torques.push(target.torques.get(n).copied().unwrap_or(last));
     let (h, substeps) = (planner.sample_time, planner.tuning.substeps);
     let sample_jacobians = |k: usize| {
-        rk4_jacobian(
-            planner.model,
-            &states[k],
-            torques[k],
-            planner.joint2_torque,
-            h,
-            substeps,
-        )
+        let tau2 = planner.joint2_at(k);
+        rk4_jacobian(planner.model, &states[k], torques[k], tau2, h, substeps)
     };
     let steps = (0..=n).map(sample_jacobians).collect();
     let cost = p.cost_against(target, |_| 1.0, &states, &torques[..n]);
@@ -984,6 +971,41 @@ mod tests {
         let plan = planner.plan(&guess).unwrap();
         assert_eq!(plan.reference.states.len(), 1006);
         assert_holds_f_as_a_rollout(&told, &plan.reference, 0.0, c_f1);
+    }
+
+    /// A joint-2 torque that decays over the plan (0.002 N·m, T = 0.5 s) is planned
+    /// for sample by sample: every point is the step of the one before under
+    /// 0.002 exp(−t_k/T), and the plan is neither the held torque's nor the plan
+    /// without one.
+    #[test]
+    fn a_decaying_joint_2_torque_is_planned_for() {
+        let (told, guess, c_f1) = problem(0.038);
+        let held = Planner {
+            joint2_torque: 0.002,
+            ..Planner::new(&told, c_f1, 1e-3, Some(5.5))
+        };
+        let decaying = Planner {
+            joint2_time_constant: 0.5,
+            ..held
+        };
+        let plan = decaying.plan(&guess).unwrap();
+        let r = &plan.reference;
+        for k in 0..r.states.len() - 1 {
+            let tau2 = 0.002 * (-(k as f64 * 1e-3) / 0.5).exp();
+            let next = step(&told, &r.states[k], r.torques[k], tau2, 1e-3, 2);
+            assert_eq!(next, r.states[k + 1], "k = {k}");
+        }
+        assert!(r.max_flat_error(c_f1) < 0.01);
+        let apart = |other: &Plan| {
+            r.torques
+                .iter()
+                .zip(&other.reference.torques)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+        };
+        let without = Planner::new(&told, c_f1, 1e-3, Some(5.5)).plan(&guess).unwrap();
+        assert!(apart(&held.plan(&guess).unwrap()) > 1e-4);
+        assert!(apart(&without) > 1e-4);
     }
 
     #[test]
