@@ -31,20 +31,40 @@
 //!    after is for that ĉ (C is then unused). No window: ĉ = 0;
 //! 8. `STRIDE` is the samples a step of the schedule's plan spans (default 1;
 //!    `PlanTuning::stride`, with 4 RK4 sub-steps a plan step when it is above 1),
-//!    and `RECOVERY_STRIDE` that of the recovery plans (default STRIDE).
+//!    and `RECOVERY_STRIDE` that of the recovery plans (default STRIDE). A schedule's
+//!    plan of coarse steps whose rollout diverges is made again a step a sample;
+//! 9. `PUSH_DECAY_S` > 0 is the time constant over which each replan lets the
+//!    estimated push d2 decay (`Planner::joint2_time_constant`; default: held);
+//! 10. with `BOTH_STARTS` > 0 each replan plans from every start (the last plan's
+//!     remainder, with REJOIN the target itself, and the catch law's rollout) and
+//!     follows the cheapest plan; with 0, the first of them in that order whose
+//!     rollout is finite;
+//! 11. with `REJOIN` > 0 a recovery plans back onto the schedule's plan (its
+//!     remainder from the next sample, the final rest held after it) instead of to
+//!     the final rest, that remainder from the start being one more start, and once
+//!     the estimate is within 0.003 of the schedule's plan its tracker takes over
+//!     again;
+//! 12. with `PROBE_CUT_S` > 0 the probe ends that long after its handover to the
+//!     free law (ĉ from the windows so far), and the schedule's tracker takes over
+//!     there; with REJOIN, a recovery catches it onto the schedule's plan.
+//!
+//! With the environment variable `ALL_PLANS` set, every replan is printed with its
+//! cost, accepted iterations, largest defect, d̂2 and the estimate's distance from
+//! the final rest (else every tenth, with its cost).
 //!
 //! The estimator is the model itself with the told friction (RK4), corrected by the
 //! steady-state Kalman gain of the frictionless rest. Every plan is computed at
 //! once (seconds each): an experiment, not a controller.
 //!
 //! ```text
-//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP] [PLANT_C] [PROBE] [PROBE_SLIDE] [STRIDE] [RECOVERY_STRIDE]
+//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP] [PLANT_C] [PROBE] [PROBE_SLIDE] [STRIDE] [RECOVERY_STRIDE] [PUSH_DECAY_S] [BOTH_STARTS] [REJOIN] [PROBE_CUT_S]
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 2 6 0      # catch, then one plan
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20        # receding horizon
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20 10 1e-3 # and d2
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20 10 1e-3 1e5 0.1 # stuck, early
 //! cargo run --release -p adrc --example plan_recovery -- 0 0 3 0.1 20 10 1e-3 1e5 0.1 0.0152 0.019 # not told
 //! cargo run --release -p adrc --example plan_recovery -- 0 0 3 0.1 20 10 1e-3 1e5 0.1 0.0152 0.019 0.025 10 # plan steps of 10 ms
+//! cargo run --release -p adrc --example plan_recovery -- 0 0 3 0.1 100 10 1e-3 1e5 0.1 0.0076 0.019 0.025 10 10 0 1 1 0.2 # 21 of 21
 //! ```
 
 mod common {
@@ -89,6 +109,9 @@ fn main() {
         ..PlanTuning::default()
     };
     let q_push = arg(7, 0.0);
+    let both_starts = arg(16, 0.0) > 0.0;
+    let rejoin = arg(17, 0.0) > 0.0;
+    let push_decay = Some(arg(15, 0.0)).filter(|&t| t > 0.0).unwrap_or(f64::INFINITY);
     let q_rate2 = arg(8, PreviewTuning::default().q[3]);
     let slip = arg(9, SLIP);
     let plant_c = arg(10, c);
@@ -109,7 +132,10 @@ fn main() {
         },
     );
     // Told nothing: the probe on the plant up to the takeover, and ĉ from it.
-    let probed = (probe_guess > 0.0).then(|| probe(&params, &plant, probe_guess, probe_slide));
+    let probe_cut = Some(arg(18, 0.0))
+        .filter(|&t| t > 0.0)
+        .map(|t| (t / TS).round() as u64);
+    let probed = (probe_guess > 0.0).then(|| probe(&params, &plant, probe_guess, probe_slide, probe_cut));
     let c = probed.as_ref().map_or(c, |p| p.c_hat);
     let friction = Friction {
         coulomb: [0.0, c],
@@ -134,7 +160,12 @@ fn main() {
     let guess = stable_inversion(&params, smooth, &schedule, TS, 25.0).unwrap();
     let mut schedule_planner = Planner::new(&told, c_f1, TS, Some(LIMIT));
     schedule_planner.tuning.stride = stride;
-    let schedule_plan = schedule_planner.plan(&guess).unwrap();
+    // A plan of coarse steps whose rollout diverges: the plan of every sample.
+    let schedule_plan = schedule_planner.plan(&guess).unwrap_or_else(|e| {
+        println!("the schedule's plan at stride {stride}: {e}; planned at stride 1");
+        schedule_planner.tuning.stride = 1;
+        schedule_planner.plan(&guess).unwrap()
+    });
     let r = &schedule_plan.reference;
     // f* of the schedule, against which e_f is measured whatever the tracker follows.
     let schedule_flat = r.flat.clone();
@@ -151,6 +182,8 @@ fn main() {
         schedule_plan,
     )
     .unwrap();
+    let schedule_tracker = tracker.clone();
+    let schedule_ref = schedule_tracker.reference().clone();
     let mut origin = 0u64;
 
     // The catch law and the estimator's gain, from the frictionless rest.
@@ -253,15 +286,27 @@ fn main() {
                 rk4(&told, &mut start, tau + estimate[4], estimate[5], TS, 2);
                 let planner = Planner {
                     joint2_torque: estimate[5],
+                    joint2_time_constant: push_decay,
                     tuning: recovery_tuning,
                     ..Planner::new(&told, c_f1, TS, Some(LIMIT))
                 };
                 let n = (horizon / TS).round() as usize;
-                let target = Reference {
-                    states: vec![rest; n + 1],
-                    torques: vec![rest_tau; n + 1],
-                    flat: vec![rest_flat; n + 1],
-                    residual: 0.0,
+                // The rest, or the schedule's plan from the next sample on.
+                let target = if rejoin {
+                    let at = |i: usize| schedule_ref.index(k + 1 + i as u64);
+                    Reference {
+                        states: (0..=n).map(|i| schedule_ref.states[at(i)]).collect(),
+                        torques: (0..=n).map(|i| schedule_ref.torques[at(i)]).collect(),
+                        flat: (0..=n).map(|i| schedule_ref.flat[at(i)]).collect(),
+                        residual: 0.0,
+                    }
+                } else {
+                    Reference {
+                        states: vec![rest; n + 1],
+                        torques: vec![rest_tau; n + 1],
+                        flat: vec![rest_flat; n + 1],
+                        residual: 0.0,
+                    }
                 };
                 let mut first = Reference {
                     states: vec![start],
@@ -278,29 +323,79 @@ fn main() {
                     cold.torques.push(u);
                 }
                 cold.torques.push(rest_tau);
-                let planned = match recovery.as_ref().and_then(|(_, last)| last.as_ref()) {
-                    // Warm: the last plan's remainder, its end held; cold if that fails.
-                    Some(last) => {
-                        let j = (k + 1 - origin) as usize;
-                        let at = |i: usize| (j + i).min(last.states.len() - 1);
-                        first.states.extend((1..=n).map(|i| last.states[at(i)]));
-                        first.torques.extend((0..=n).map(|i| last.torques[at(i)]));
-                        planner
-                            .plan_from(&target, &first)
-                            .or_else(|_| planner.plan_from(&target, &cold))
+                // Warm: the last plan's remainder, its end held.
+                let warm = recovery.as_ref().and_then(|(_, last)| last.as_ref()).map(|last| {
+                    let j = (k + 1 - origin) as usize;
+                    let at = |i: usize| (j + i).min(last.states.len() - 1);
+                    first.states.extend((1..=n).map(|i| last.states[at(i)]));
+                    first.torques.extend((0..=n).map(|i| last.torques[at(i)]));
+                    first
+                });
+                // Rejoining: also the target itself from the start, its gaps closed
+                // by FDDP.
+                let onto = rejoin.then(|| {
+                    let mut onto = Reference {
+                        states: vec![start],
+                        ..target.clone()
+                    };
+                    onto.states.extend_from_slice(&target.states[1..]);
+                    onto
+                });
+                // The first trajectories in the order they are tried.
+                let starts: Vec<&Reference> = warm.iter().chain(onto.iter()).chain([&cold]).collect();
+                let planned = if both_starts {
+                    // Every start, and the cheapest plan.
+                    starts
+                        .iter()
+                        .map(|first| planner.plan_from(&target, first))
+                        .reduce(|best, next| match (best, next) {
+                            (Ok(b), Ok(n)) => Ok(if n.cost < b.cost { n } else { b }),
+                            (Ok(b), Err(_)) => Ok(b),
+                            (Err(_), n) => n,
+                        })
+                        .unwrap()
+                } else {
+                    // The first start whose plan has a finite rollout.
+                    let mut planned = planner.plan_from(&target, starts[0]);
+                    for first in &starts[1..] {
+                        planned = planned.or_else(|_| planner.plan_from(&target, first));
                     }
-                    None => planner.plan_from(&target, &cold),
+                    planned
                 };
                 replans += 1;
                 match planned {
                     Ok(p) => {
-                        if every == 0 || replans % 10 == 1 {
+                        if std::env::var_os("ALL_PLANS").is_some() {
+                            println!(
+                                "{t:.3} s: plan {replans} over {horizon} s, cost {:.1}, {} iterations, defect {:.1e}, d̂2 {:.4}, x̂ − x_rest {:.3} {:.3} {:.3} {:.3}",
+                                p.cost,
+                                p.accepted,
+                                p.max_defect,
+                                estimate[5],
+                                estimate[0] - FRAC_PI_2,
+                                estimate[1],
+                                estimate[2],
+                                estimate[3]
+                            );
+                        } else if every == 0 || replans % 10 == 1 {
                             println!("{t:.3} s: plan {replans} over {horizon} s, cost {:.1}", p.cost);
                         }
-                        let settled = deviation(&estimate, &rest).amax() < SETTLED;
+                        let back_at = if rejoin {
+                            schedule_ref.states[schedule_ref.index(k)]
+                        } else {
+                            rest
+                        };
+                        let settled = deviation(&estimate, &back_at).amax() < SETTLED;
                         recovery = (every > 0 && !settled).then(|| (since, Some(p.reference.clone())));
-                        tracker = PreviewLqr::along(&spec, p).unwrap();
-                        origin = k + 1;
+                        if rejoin && settled {
+                            // Back on the schedule's plan: its tracker takes over again.
+                            println!("{t:.3} s: back on the schedule's plan");
+                            tracker = schedule_tracker.clone();
+                            origin = 0;
+                        } else {
+                            tracker = PreviewLqr::along(&spec, p).unwrap();
+                            origin = k + 1;
+                        }
                     }
                     // The current law goes on; the next replan tries again.
                     Err(e) => println!("{t:.3} s: plan {replans} failed: {e}"),
@@ -366,7 +461,13 @@ struct Probed {
 /// The probe guessing a stuck joint of friction `guess` and handing over at a δθ̇2
 /// of `slide`, on `plant`, from the upright rest to the takeover (3.2 s); exits if
 /// the Pendubot falls.
-fn probe(params: &adrc::PhysicalParams, plant: &Pendubot, guess: f64, slide: f64) -> Probed {
+fn probe(
+    params: &adrc::PhysicalParams,
+    plant: &Pendubot,
+    guess: f64,
+    slide: f64,
+    cut: Option<u64>,
+) -> Probed {
     let velocity = plant.friction().coulomb_velocity;
     let mut probe = GuessedProbe::new(params, guess, slide, velocity, TS, LIMIT);
     let estimator = CoulombEstimator::new(params.betas(), params.g, TS, velocity);
@@ -374,7 +475,14 @@ fn probe(params: &adrc::PhysicalParams, plant: &Pendubot, guess: f64, slide: f64
     let takeover = (adrc::preview::Probe::default().takeover / TS).round() as u64;
     let mut x = [FRAC_PI_2, 0.0, 0.0, 0.0];
     let mut max_flat_error = 0.0f64;
+    let mut end = takeover;
     for k in 0..takeover {
+        if let (Some(handed), Some(cut)) = (probe.handed, cut) {
+            if k >= handed + cut {
+                end = k;
+                break;
+            }
+        }
         estimator.update(&mut sums, x[0], x[1]);
         let sample = probe.step(adrc::Measurement {
             theta1: x[0],
@@ -398,7 +506,7 @@ fn probe(params: &adrc::PhysicalParams, plant: &Pendubot, guess: f64, slide: f64
     Probed {
         c_hat,
         state: x,
-        sample: takeover,
+        sample: end,
         estimate: probe.absolute_estimate(),
         max_flat_error,
     }
