@@ -722,6 +722,25 @@ mod tests {
         Some(errors)
     }
 
+    /// `plan` took fewer accepted iterations than `other`, to a cost within 5 % of
+    /// its.
+    fn assert_fewer_iterations_to_a_near_cost(plan: &Plan, other: &Plan) {
+        let (n, m) = (plan.accepted, other.accepted);
+        assert!(n < m, "{n} iterations against {m}");
+        let (j, k) = (plan.cost, other.cost);
+        assert!(j < 1.05 * k, "a cost of {j} against {k}");
+    }
+
+    /// max |τ1 − τ1'| of two plans over their common points.
+    fn torques_apart(a: &Plan, b: &Plan) -> f64 {
+        a.reference
+            .torques
+            .iter()
+            .zip(&b.reference.torques)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    }
+
     /// The largest of `errors`.
     fn largest(errors: &[f64]) -> f64 {
         errors.iter().copied().fold(0.0, f64::max)
@@ -868,18 +887,7 @@ mod tests {
         let planner = Planner::new(&told, c_f1, 1e-3, Some(5.5));
         let warm = planner.plan_from(&guess, &first.reference).unwrap();
         let cold = planner.plan(&guess).unwrap();
-        assert!(
-            warm.accepted < cold.accepted,
-            "{} against {}",
-            warm.accepted,
-            cold.accepted
-        );
-        assert!(
-            warm.cost < 1.05 * cold.cost,
-            "{} against {}",
-            warm.cost,
-            cold.cost
-        );
+        assert_fewer_iterations_to_a_near_cost(&warm, &cold);
         assert!(warm.reference.max_flat_error(c_f1) < 0.01);
     }
 
@@ -897,12 +905,7 @@ mod tests {
         let r = &pushed.reference;
         assert_holds_f_as_a_rollout(&told, r, 0.002, c_f1);
         let still = Planner::new(&told, c_f1, 1e-3, Some(5.5)).plan(&guess).unwrap();
-        let apart = r
-            .torques
-            .iter()
-            .zip(&still.reference.torques)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
+        let apart = torques_apart(&pushed, &still);
         assert!(apart > 1e-3, "max |Δτ1| {apart}");
     }
 
@@ -927,18 +930,7 @@ mod tests {
         assert_eq!(plan.steps.len(), r.states.len());
         assert_holds_f_as_a_rollout(&told, r, 0.0, c_f1);
         let every_sample = fine.plan(&guess).unwrap();
-        assert!(
-            plan.accepted < every_sample.accepted,
-            "{} against {}",
-            plan.accepted,
-            every_sample.accepted
-        );
-        assert!(
-            plan.cost < 1.05 * every_sample.cost,
-            "{} against {}",
-            plan.cost,
-            every_sample.cost
-        );
+        assert_fewer_iterations_to_a_near_cost(&plan, &every_sample);
     }
 
     /// The steps of a plan whose samples are not a multiple of its stride: all of
@@ -996,16 +988,9 @@ mod tests {
             assert_eq!(next, r.states[k + 1], "k = {k}");
         }
         assert!(r.max_flat_error(c_f1) < 0.01);
-        let apart = |other: &Plan| {
-            r.torques
-                .iter()
-                .zip(&other.reference.torques)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max)
-        };
         let without = Planner::new(&told, c_f1, 1e-3, Some(5.5)).plan(&guess).unwrap();
-        assert!(apart(&held.plan(&guess).unwrap()) > 1e-4);
-        assert!(apart(&without) > 1e-4);
+        assert!(torques_apart(&plan, &held.plan(&guess).unwrap()) > 1e-4);
+        assert!(torques_apart(&plan, &without) > 1e-4);
     }
 
     #[test]
