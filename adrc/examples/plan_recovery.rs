@@ -46,7 +46,10 @@
 //!     again;
 //! 12. with `PROBE_CUT_S` > 0 the probe ends that long after its handover to the
 //!     free law (ĉ from the windows so far), and the schedule's tracker takes over
-//!     there; with REJOIN, a recovery catches it onto the schedule's plan.
+//!     there; with REJOIN, a recovery catches it onto the schedule's plan;
+//! 13. with `MAX_DEFECT` > 0 a replan whose FDDP ended with a defect above it (a
+//!     plan made feasible only by its final rollout) is refused, and the current law
+//!     goes on until the next replan.
 //!
 //! With the environment variable `ALL_PLANS` set, every replan is printed with its
 //! cost, accepted iterations, largest defect, d̂2 and the estimate's distance from
@@ -57,7 +60,7 @@
 //! once (seconds each): an experiment, not a controller.
 //!
 //! ```text
-//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP] [PLANT_C] [PROBE] [PROBE_SLIDE] [STRIDE] [RECOVERY_STRIDE] [PUSH_DECAY_S] [BOTH_STARTS] [REJOIN] [PROBE_CUT_S]
+//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP] [PLANT_C] [PROBE] [PROBE_SLIDE] [STRIDE] [RECOVERY_STRIDE] [PUSH_DECAY_S] [BOTH_STARTS] [REJOIN] [PROBE_CUT_S] [MAX_DEFECT]
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 2 6 0      # catch, then one plan
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20        # receding horizon
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20 10 1e-3 # and d2
@@ -111,6 +114,7 @@ fn main() {
     let q_push = arg(7, 0.0);
     let both_starts = arg(16, 0.0) > 0.0;
     let rejoin = arg(17, 0.0) > 0.0;
+    let max_defect = Some(arg(19, 0.0)).filter(|&d| d > 0.0);
     let push_decay = Some(arg(15, 0.0)).filter(|&t| t > 0.0).unwrap_or(f64::INFINITY);
     let q_rate2 = arg(8, PreviewTuning::default().q[3]);
     let slip = arg(9, SLIP);
@@ -363,6 +367,15 @@ fn main() {
                     planned
                 };
                 replans += 1;
+                // A plan FDDP left infeasible by more than MAX_DEFECT is refused.
+                let planned = planned
+                    .map_err(|e| format!("failed: {e}"))
+                    .and_then(|p| match max_defect {
+                        Some(limit) if p.max_defect > limit => {
+                            Err(format!("refused: FDDP left defects of {:.1e}", p.max_defect))
+                        }
+                        _ => Ok(p),
+                    });
                 match planned {
                     Ok(p) => {
                         if std::env::var_os("ALL_PLANS").is_some() {
@@ -398,7 +411,7 @@ fn main() {
                         }
                     }
                     // The current law goes on; the next replan tries again.
-                    Err(e) => println!("{t:.3} s: plan {replans} failed: {e}"),
+                    Err(why) => println!("{t:.3} s: plan {replans} {why}"),
                 }
             }
         }
