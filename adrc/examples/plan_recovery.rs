@@ -187,7 +187,7 @@ fn main() {
     )
     .unwrap();
     let schedule_tracker = tracker.clone();
-    let schedule_ref = schedule_tracker.reference().clone();
+    let schedule_ref = schedule_tracker.reference();
     let mut origin = 0u64;
 
     // The catch law and the estimator's gain, from the frictionless rest.

@@ -179,23 +179,20 @@ struct Problem<'a> {
     /// The target at the plan's points: every `stride`-th sample, and the last; the
     /// torque of a step is the mean of the target's over the samples it spans.
     target: Cow<'a, Reference>,
-    /// The samples a plan step spans (1: every sample).
-    stride: usize,
     /// The samples each plan step spans: `stride`, but for a shorter last one.
     spans: Vec<usize>,
     q: Matrix4<f64>,
 }
 
 impl<'a> Problem<'a> {
-    /// The problem towards `target` (a point a sample) on the points of a plan of
-    /// `stride`.
-    fn new(planner: &'a Planner<'a>, target: &'a Reference, q: Matrix4<f64>, stride: usize) -> Self {
+    /// The problem towards `target` (a point a sample) on the points of the
+    /// planner's stride.
+    fn new(planner: &'a Planner<'a>, target: &'a Reference, q: Matrix4<f64>) -> Self {
         let n = target.states.len() - 1;
-        let stride = stride.max(1);
+        let stride = planner.tuning.stride.max(1);
         let spans = spans(n, stride);
         Self {
             planner,
-            stride,
             // At stride 1 the plan's points are the samples: the target itself.
             target: if stride == 1 {
                 Cow::Borrowed(target)
@@ -211,14 +208,19 @@ impl<'a> Problem<'a> {
         &self.planner.tuning
     }
 
+    /// The samples a plan step spans (1: every sample).
+    fn stride(&self) -> usize {
+        self.tuning().stride.max(1)
+    }
+
     /// The length (s) and RK4 sub-steps of plan step `k`.
     fn span(&self, k: usize) -> (f64, u32) {
         let (p, tuning) = (self.planner, self.tuning());
-        if self.stride <= 1 {
+        if self.stride() == 1 {
             return (p.sample_time, tuning.substeps);
         }
         let samples = self.spans[k];
-        let share = (u64::from(tuning.stride_substeps) * samples as u64).div_ceil(self.stride as u64);
+        let share = (u64::from(tuning.stride_substeps) * samples as u64).div_ceil(self.stride() as u64);
         let substeps = u32::try_from(share).unwrap_or(u32::MAX).max(1);
         (p.sample_time * samples as f64, substeps)
     }
@@ -232,7 +234,7 @@ impl<'a> Problem<'a> {
     /// F of plan step `k`, with the joint-2 torque of its first sample.
     fn step(&self, k: usize, x: &State, tau1: f64) -> State {
         let (h, substeps) = self.span(k);
-        let tau2 = self.planner.joint2_at(k * self.stride);
+        let tau2 = self.planner.joint2_at(k * self.stride());
         step(self.planner.model, x, tau1, tau2, h, substeps)
     }
 
@@ -240,7 +242,7 @@ impl<'a> Problem<'a> {
     /// ([`rk4_jacobian`]).
     fn jacobians(&self, k: usize, x: &State, tau1: f64) -> (Matrix4<f64>, Vector4<f64>) {
         let (h, substeps) = self.span(k);
-        let tau2 = self.planner.joint2_at(k * self.stride);
+        let tau2 = self.planner.joint2_at(k * self.stride());
         rk4_jacobian(self.planner.model, x, tau1, tau2, h, substeps)
     }
 
@@ -283,6 +285,21 @@ impl<'a> Problem<'a> {
             .sum();
         let last = vector(&xs[n]) - vector(&target.states[n]);
         running + tuning.terminal * last.norm_squared()
+    }
+
+    /// The first trajectory of FDDP from `states` at the plan's points and the
+    /// `torques` of its steps, cut to the limit: the defects grow where they are cut,
+    /// which FDDP closes as it closes the friction's.
+    fn trajectory(&self, xs: Vec<State>, torques: &[f64]) -> Trajectory {
+        let plan_steps = self.spans.len();
+        let us: Vec<f64> = torques[..plan_steps]
+            .iter()
+            .map(|&u| u - self.excess(u))
+            .collect();
+        let defects = std::iter::once(Vector4::zeros())
+            .chain((0..plan_steps).map(|k| vector(&self.step(k, &xs[k], us[k])) - vector(&xs[k + 1])))
+            .collect();
+        Trajectory { xs, us, defects }
     }
 
     /// The merit of a trajectory: its cost and its defects.
@@ -511,7 +528,7 @@ fn fddp(planner: &Planner, target: &Reference, first: &Reference) -> Result<Plan
         return Err(PlanError::Guess(points));
     }
     let q = state_weight(tuning.q, tuning.q_flat, c_f1);
-    let coarse = Problem::new(planner, target, q, tuning.stride);
+    let coarse = Problem::new(planner, target, q);
     let first = at_plan_points(first, &coarse.spans);
     let start = coarse.trajectory(first.states, &first.torques);
     let optimised = optimise(&coarse, start, tuning.iterations);
@@ -524,23 +541,6 @@ struct Optimised {
     trajectory: Trajectory,
     pass: Option<Pass>,
     accepted: usize,
-}
-
-impl Problem<'_> {
-    /// The first trajectory of FDDP from `states` at the plan's points and the
-    /// `torques` of its steps, cut to the limit: the defects grow where they are cut,
-    /// which FDDP closes as it closes the friction's.
-    fn trajectory(&self, xs: Vec<State>, torques: &[f64]) -> Trajectory {
-        let plan_steps = self.spans.len();
-        let us: Vec<f64> = torques[..plan_steps]
-            .iter()
-            .map(|&u| u - self.excess(u))
-            .collect();
-        let defects = std::iter::once(Vector4::zeros())
-            .chain((0..plan_steps).map(|k| vector(&self.step(k, &xs[k], us[k])) - vector(&xs[k + 1])))
-            .collect();
-        Trajectory { xs, us, defects }
-    }
 }
 
 /// FDDP (module docs) from `t`, `iterations` at most.
