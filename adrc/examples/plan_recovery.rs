@@ -50,6 +50,12 @@
 //! 13. with `MAX_DEFECT` > 0 a replan whose FDDP ended with a defect above it (a
 //!     plan made feasible only by its final rollout) is refused, and the current law
 //!     goes on until the next replan.
+//! 14. `LATENCY_S` is the time a replan takes to hand over (default, and at least,
+//!     one sample: the plan of sample k acts from sample k + 1). A replan decided at
+//!     sample k plans from the state predicted at sample k + L under the current law
+//!     (the estimate rolled forward with its d̂1 and d̂2 held), and its tracker takes
+//!     over at k + L: a planner that runs beside the 1 ms loop and hands over at a
+//!     fixed sample. No replan is decided while one is pending.
 //!
 //! With the environment variable `ALL_PLANS` set, every replan is printed with its
 //! cost, accepted iterations, largest defect, d̂2 and the estimate's distance from
@@ -60,7 +66,7 @@
 //! once (seconds each): an experiment, not a controller.
 //!
 //! ```text
-//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP] [PLANT_C] [PROBE] [PROBE_SLIDE] [STRIDE] [RECOVERY_STRIDE] [PUSH_DECAY_S] [BOTH_STARTS] [REJOIN] [PROBE_CUT_S] [MAX_DEFECT]
+//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP] [PLANT_C] [PROBE] [PROBE_SLIDE] [STRIDE] [RECOVERY_STRIDE] [PUSH_DECAY_S] [BOTH_STARTS] [REJOIN] [PROBE_CUT_S] [MAX_DEFECT] [LATENCY_S]
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 2 6 0      # catch, then one plan
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20        # receding horizon
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20 10 1e-3 # and d2
@@ -115,6 +121,7 @@ fn main() {
     let both_starts = arg(16, 0.0) > 0.0;
     let rejoin = arg(17, 0.0) > 0.0;
     let max_defect = Some(arg(19, 0.0)).filter(|&d| d > 0.0);
+    let latency = (arg(20, 0.0) / TS).round().max(1.0) as u64;
     let push_decay = Some(arg(15, 0.0)).filter(|&t| t > 0.0).unwrap_or(f64::INFINITY);
     let q_rate2 = arg(8, PreviewTuning::default().q[3]);
     let slip = arg(9, SLIP);
@@ -255,6 +262,12 @@ fn main() {
     // The sample the recovery began at, and the plan it follows (None: catching).
     let mut recovery: Option<(u64, Option<Reference>)> = None;
     let mut replans = 0;
+    // A plan requested and not yet handed over: its handover sample, and what the
+    // replan decided (the plan's reference, and its tracker unless the schedule's
+    // takes over again, and whether the estimate had settled).
+    let mut pending: Option<(u64, Reference, Option<PreviewLqr>, bool)> = None;
+    let mut planning = Vec::new();
+    let mut building_trackers = 0.0;
     for k in first..50_000u64 {
         let t = k as f64 * TS;
         let innovation = [x[0] - estimate[0], x[1] - estimate[1]];
@@ -285,9 +298,30 @@ fn main() {
             }
             let due = elapsed >= catch && (last.is_none() || (every > 0 && (elapsed - catch) % every == 0));
             recovery = Some((since, last));
-            if due {
+            if due && pending.is_none() {
+                let planning_began = std::time::Instant::now();
+                // The state at the handover, predicted under the current law.
+                let handover = k + latency;
                 let mut start = [estimate[0], estimate[1], estimate[2], estimate[3]];
                 rk4(&told, &mut start, tau + estimate[4], estimate[5], TS, 2);
+                let catching = recovery.as_ref().is_some_and(|(_, last)| last.is_none());
+                for j in k + 1..handover {
+                    let u = if catching {
+                        catch_law(&start, estimate[4])
+                    } else {
+                        let reference = tracker.reference();
+                        let dx = deviation(&start, &reference.states[reference.index(j - origin)]);
+                        let at = adrc::Measurement {
+                            theta1: start[0],
+                            theta2: start[1],
+                        };
+                        let x_hat = [dx[0], dx[1], dx[2], dx[3], estimate[4]];
+                        tracker
+                            .prepare(j - origin, &x_hat, at)
+                            .map_or(0.0, |(s, _)| s.tau1)
+                    };
+                    rk4(&told, &mut start, u + estimate[4], estimate[5], TS, 2);
+                }
                 let planner = Planner {
                     joint2_torque: estimate[5],
                     joint2_time_constant: push_decay,
@@ -297,7 +331,7 @@ fn main() {
                 let n = (horizon / TS).round() as usize;
                 // The rest, or the schedule's plan from the next sample on.
                 let target = if rejoin {
-                    let at = |i: usize| schedule_ref.index(k + 1 + i as u64);
+                    let at = |i: usize| schedule_ref.index(handover + i as u64);
                     Reference {
                         states: (0..=n).map(|i| schedule_ref.states[at(i)]).collect(),
                         torques: (0..=n).map(|i| schedule_ref.torques[at(i)]).collect(),
@@ -329,7 +363,7 @@ fn main() {
                 cold.torques.push(rest_tau);
                 // Warm: the last plan's remainder, its end held.
                 let warm = recovery.as_ref().and_then(|(_, last)| last.as_ref()).map(|last| {
-                    let j = (k + 1 - origin) as usize;
+                    let j = (handover - origin) as usize;
                     let at = |i: usize| (j + i).min(last.states.len() - 1);
                     first.states.extend((1..=n).map(|i| last.states[at(i)]));
                     first.torques.extend((0..=n).map(|i| last.torques[at(i)]));
@@ -399,20 +433,30 @@ fn main() {
                             rest
                         };
                         let settled = deviation(&estimate, &back_at).amax() < SETTLED;
-                        recovery = (every > 0 && !settled).then(|| (since, Some(p.reference.clone())));
-                        if rejoin && settled {
-                            // Back on the schedule's plan: its tracker takes over again.
-                            println!("{t:.3} s: back on the schedule's plan");
-                            tracker = schedule_tracker.clone();
-                            origin = 0;
-                        } else {
-                            tracker = PreviewLqr::along(&spec, p).unwrap();
-                            origin = k + 1;
-                        }
+                        let planned = p.reference.clone();
+                        let building = std::time::Instant::now();
+                        let follower = (!(rejoin && settled)).then(|| PreviewLqr::along(&spec, p).unwrap());
+                        building_trackers += building.elapsed().as_secs_f64();
+                        pending = Some((handover, planned, follower, settled));
                     }
                     // The current law goes on; the next replan tries again.
                     Err(why) => println!("{t:.3} s: plan {replans} {why}"),
                 }
+                planning.push(planning_began.elapsed().as_secs_f64());
+            }
+        }
+        // The plan due at the next sample takes over.
+        if let Some((handover, planned, follower, settled)) = pending.take_if(|(h, ..)| *h == k + 1) {
+            let since = recovery.as_ref().map_or(handover, |(since, _)| *since);
+            recovery = (every > 0 && !settled).then_some((since, Some(planned)));
+            if let Some(follower) = follower {
+                tracker = follower;
+                origin = handover;
+            } else {
+                // Back on the schedule's plan: its tracker takes over again.
+                println!("{t:.3} s: back on the schedule's plan");
+                tracker = schedule_tracker.clone();
+                origin = 0;
             }
         }
         let mut predicted = [estimate[0], estimate[1], estimate[2], estimate[3]];
@@ -444,6 +488,17 @@ fn main() {
             println!("c = {c}: fell at {:.3} s", t + TS);
             return;
         }
+    }
+    if !planning.is_empty() {
+        let mean = planning.iter().sum::<f64>() / planning.len() as f64;
+        let max = planning.iter().copied().fold(0.0, f64::max);
+        println!(
+            "planning: {} replans, {:.1} ms each on average, {:.1} ms at most (wall time of this thread, the plan's tracker included: {:.1} ms on average)",
+            planning.len(),
+            mean * 1e3,
+            max * 1e3,
+            building_trackers * 1e3 / planning.len() as f64
+        );
     }
     println!(
         "c = {c}, {replans} plans: max |e_f| before 22 s {:.4}, from 22 s {:.4}, last 5 s {:.4} rad; final angles {:.4}, {:.4} rad, rates {:.4}, {:.4} rad/s",
