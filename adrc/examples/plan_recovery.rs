@@ -56,6 +56,9 @@
 //!     (the estimate rolled forward with its d̂1 and d̂2 held), and its tracker takes
 //!     over at k + L: a planner that runs beside the 1 ms loop and hands over at a
 //!     fixed sample. No replan is decided while one is pending.
+//! 15. `SUBSTEPS` and `STRIDE_SUBSTEPS` are the recovery plans' RK4 sub-steps a
+//!     sample (final rollout) and a plan step of several samples (FDDP): by default
+//!     `PlanTuning::default()`'s, 2 and 4.
 //!
 //! With the environment variable `ALL_PLANS` set, every replan is printed with its
 //! cost, accepted iterations, largest defect, d̂2 and the estimate's distance from
@@ -66,7 +69,7 @@
 //! once (seconds each): an experiment, not a controller.
 //!
 //! ```text
-//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP] [PLANT_C] [PROBE] [PROBE_SLIDE] [STRIDE] [RECOVERY_STRIDE] [PUSH_DECAY_S] [BOTH_STARTS] [REJOIN] [PROBE_CUT_S] [MAX_DEFECT] [LATENCY_S]
+//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP] [PLANT_C] [PROBE] [PROBE_SLIDE] [STRIDE] [RECOVERY_STRIDE] [PUSH_DECAY_S] [BOTH_STARTS] [REJOIN] [PROBE_CUT_S] [MAX_DEFECT] [LATENCY_S] [SUBSTEPS] [STRIDE_SUBSTEPS]
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 2 6 0      # catch, then one plan
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20        # receding horizon
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20 10 1e-3 # and d2
@@ -115,6 +118,8 @@ fn main() {
         iterations: arg(5, 100.0) as usize,
         q_flat: arg(6, 10.0),
         stride: arg(14, stride as f64) as usize,
+        substeps: arg(21, f64::from(PlanTuning::default().substeps)) as u32,
+        stride_substeps: arg(22, f64::from(PlanTuning::default().stride_substeps)) as u32,
         ..PlanTuning::default()
     };
     let q_push = arg(7, 0.0);
