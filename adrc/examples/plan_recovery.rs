@@ -35,10 +35,11 @@
 //!    plan of coarse steps whose rollout diverges is made again a step a sample;
 //! 9. `PUSH_DECAY_S` > 0 is the time constant over which each replan lets the
 //!    estimated push d2 decay (`Planner::joint2_time_constant`; default: held);
-//! 10. with `BOTH_STARTS` > 0 each replan plans from every start (the last plan's
+//! 10. with `BOTH_STARTS` = 1 each replan plans from every start (the last plan's
 //!     remainder, with REJOIN the target itself, and the catch law's rollout) and
-//!     follows the cheapest plan; with 0, the first of them in that order whose
-//!     rollout is finite;
+//!     follows the cheapest plan; with 2, the first of them in that order whose
+//!     plan `MAX_DEFECT` does not refuse (the later starts are planned only if the
+//!     earlier are refused); with 0, the first whose rollout is finite;
 //! 11. with `REJOIN` > 0 a recovery plans back onto the schedule's plan (its
 //!     remainder from the next sample, the final rest held after it) instead of to
 //!     the final rest, that remainder from the start being one more start, and once
@@ -77,6 +78,7 @@
 //! cargo run --release -p adrc --example plan_recovery -- 0 0 3 0.1 20 10 1e-3 1e5 0.1 0.0152 0.019 # not told
 //! cargo run --release -p adrc --example plan_recovery -- 0 0 3 0.1 20 10 1e-3 1e5 0.1 0.0152 0.019 0.025 10 # plan steps of 10 ms
 //! cargo run --release -p adrc --example plan_recovery -- 0 0 3 0.1 100 10 1e-3 1e5 0.1 0.0076 0.019 0.025 10 10 0 1 1 0.2 # 21 of 21
+//! cargo run --release -p adrc --example plan_recovery -- 0 0 2.5 0.1 100 10 1e-3 1e5 0.1 0.0076 0.019 0.025 10 20 0 1 1 0.2 1e-2 0.02 1 2 # handed over 20 ms late
 //! ```
 
 mod common {
@@ -123,7 +125,9 @@ fn main() {
         ..PlanTuning::default()
     };
     let q_push = arg(7, 0.0);
-    let both_starts = arg(16, 0.0) > 0.0;
+    let starts_mode = arg(16, 0.0);
+    let both_starts = starts_mode == 1.0;
+    let first_accepted = starts_mode >= 2.0;
     let rejoin = arg(17, 0.0) > 0.0;
     let max_defect = Some(arg(19, 0.0)).filter(|&d| d > 0.0);
     let latency = (arg(20, 0.0) / TS).round().max(1.0) as u64;
@@ -397,6 +401,22 @@ fn main() {
                             (Err(_), n) => n,
                         })
                         .unwrap()
+                } else if first_accepted {
+                    // The first start whose plan would not be refused.
+                    let acceptable =
+                        |p: &adrc::preview::Plan| max_defect.is_none_or(|limit| p.max_defect <= limit);
+                    let mut planned = planner.plan_from(&target, starts[0]);
+                    for first in &starts[1..] {
+                        if planned.as_ref().is_ok_and(acceptable) {
+                            break;
+                        }
+                        let next = planner.plan_from(&target, first);
+                        // A refused plan is kept only if no later start does better.
+                        if next.as_ref().is_ok_and(acceptable) || planned.is_err() {
+                            planned = next;
+                        }
+                    }
+                    planned
                 } else {
                     // The first start whose plan has a finite rollout.
                     let mut planned = planner.plan_from(&target, starts[0]);
