@@ -50,13 +50,13 @@
 //!     there; with REJOIN, a recovery catches it onto the schedule's plan;
 //! 13. with `MAX_DEFECT` > 0 a replan whose FDDP ended with a defect above it (a
 //!     plan made feasible only by its final rollout) is refused, and the current law
-//!     goes on until the next replan.
+//!     goes on until the next replan;
 //! 14. `LATENCY_S` is the time a replan takes to hand over (default, and at least,
 //!     one sample: the plan of sample k acts from sample k + 1). A replan decided at
 //!     sample k plans from the state predicted at sample k + L under the current law
 //!     (the estimate rolled forward with its d̂1 and d̂2 held), and its tracker takes
 //!     over at k + L: a planner that runs beside the 1 ms loop and hands over at a
-//!     fixed sample. No replan is decided while one is pending.
+//!     fixed sample. No replan is decided while one is pending;
 //! 15. `SUBSTEPS` and `STRIDE_SUBSTEPS` are the recovery plans' RK4 sub-steps a
 //!     sample (final rollout) and a plan step of several samples (FDDP): by default
 //!     `PlanTuning::default()`'s, 2 and 4.
@@ -67,7 +67,8 @@
 //!
 //! The estimator is the model itself with the told friction (RK4), corrected by the
 //! steady-state Kalman gain of the frictionless rest. Every plan is computed at
-//! once (seconds each): an experiment, not a controller.
+//! once (up to seconds each; `LATENCY_S` only delays its handover): an experiment,
+//! not a controller.
 //!
 //! ```text
 //! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP] [PLANT_C] [PROBE] [PROBE_SLIDE] [STRIDE] [RECOVERY_STRIDE] [PUSH_DECAY_S] [BOTH_STARTS] [REJOIN] [PROBE_CUT_S] [MAX_DEFECT] [LATENCY_S] [SUBSTEPS] [STRIDE_SUBSTEPS]
