@@ -285,18 +285,10 @@ fn main() {
             *e += estimator_gain[(i, 0)] * innovation[0] + estimator_gain[(i, 1)] * innovation[1];
         }
         let kk = k - origin;
+        let mut tau = tracked_torque(&tracker, kk, &estimate, estimate[4]).unwrap();
         let reference = tracker.reference();
-        let x_ref = reference.states[reference.index(kk)];
-        let dx = deviation(&estimate, &x_ref);
-        let x_hat = [dx[0], dx[1], dx[2], dx[3], estimate[4]];
-        // The estimate is the tracker's corrected estimate: no innovation left.
-        let at = adrc::Measurement {
-            theta1: estimate[0],
-            theta2: estimate[1],
-        };
-        let (sample, _) = tracker.prepare(kk, &x_hat, at).unwrap();
-        let mut tau = sample.tau1;
-        if recovery.is_none() && dx[3].abs() > slip {
+        let rate2_off = estimate[3] - reference.states[reference.index(kk)][3];
+        if recovery.is_none() && rate2_off.abs() > slip {
             recovery = Some((k, None));
             println!("{t:.3} s: slip");
         }
@@ -319,16 +311,7 @@ fn main() {
                     let u = if catching {
                         catch_law(&start, estimate[4])
                     } else {
-                        let reference = tracker.reference();
-                        let dx = deviation(&start, &reference.states[reference.index(j - origin)]);
-                        let at = adrc::Measurement {
-                            theta1: start[0],
-                            theta2: start[1],
-                        };
-                        let x_hat = [dx[0], dx[1], dx[2], dx[3], estimate[4]];
-                        tracker
-                            .prepare(j - origin, &x_hat, at)
-                            .map_or(0.0, |(s, _)| s.tau1)
+                        tracked_torque(&tracker, j - origin, &start, estimate[4]).unwrap_or(0.0)
                     };
                     rk4(&told, &mut start, u + estimate[4], estimate[5], TS, 2);
                 }
@@ -402,10 +385,12 @@ fn main() {
                             (Err(_), n) => n,
                         })
                         .unwrap()
-                } else if first_accepted {
-                    // The first start whose plan would not be refused.
-                    let acceptable =
-                        |p: &adrc::preview::Plan| max_defect.is_none_or(|limit| p.max_defect <= limit);
+                } else {
+                    // The first start whose plan has a finite rollout, and with
+                    // BOTH_STARTS = 2 one that MAX_DEFECT would not refuse either.
+                    let acceptable = |p: &adrc::preview::Plan| {
+                        !first_accepted || max_defect.is_none_or(|limit| p.max_defect <= limit)
+                    };
                     let mut planned = planner.plan_from(&target, starts[0]);
                     for first in &starts[1..] {
                         if planned.as_ref().is_ok_and(acceptable) {
@@ -416,13 +401,6 @@ fn main() {
                         if next.as_ref().is_ok_and(acceptable) || planned.is_err() {
                             planned = next;
                         }
-                    }
-                    planned
-                } else {
-                    // The first start whose plan has a finite rollout.
-                    let mut planned = planner.plan_from(&target, starts[0]);
-                    for first in &starts[1..] {
-                        planned = planned.or_else(|_| planner.plan_from(&target, first));
                     }
                     planned
                 };
@@ -536,6 +514,21 @@ fn main() {
         x[2],
         x[3]
     );
+}
+
+/// The torque of `tracker` at its sample `kk` for the absolute estimate `x`
+/// ([θ1, θ2, θ̇1, θ̇2, …]) and the joint-1 disturbance `d1`. The estimate is taken as
+/// the tracker's corrected estimate: no innovation is left.
+fn tracked_torque(tracker: &PreviewLqr, kk: u64, x: &[f64], d1: f64) -> Result<f64, adrc::StepError> {
+    let reference = tracker.reference();
+    let dx = deviation(x, &reference.states[reference.index(kk)]);
+    let at = adrc::Measurement {
+        theta1: x[0],
+        theta2: x[1],
+    };
+    tracker
+        .prepare(kk, &[dx[0], dx[1], dx[2], dx[3], d1], at)
+        .map(|(sample, _)| sample.tau1)
 }
 
 /// What the probe leaves at the takeover (`PROBE` > 0).
