@@ -659,6 +659,11 @@ mod tests {
     use crate::preview::{paper, stable_inversion, PreviewLqr, PreviewTuning, TrackerSpec, Tracking};
     use crate::Measurement;
 
+    /// The tests' planner on `told`: 1 ms samples and the suite's 5.5 N·m limit.
+    fn planner_on(told: &Pendubot, c_f1: f64) -> Planner<'_> {
+        Planner::new(told, c_f1, 1e-3, Some(5.5))
+    }
+
     /// The paper's model told a joint-2 Coulomb friction `c` (smoothed at 0.01 rad/s,
     /// as in the suite), the frictionless inversion of the first 6 s of the
     /// schedule (the first move, 3 s to 5 s), and c_f1.
@@ -759,7 +764,7 @@ mod tests {
             open_loop.states[k + 1] = step(&told, &open_loop.states[k], guess.torques[k], 0.0, 1e-3, 2);
         }
         assert!(open_loop.max_flat_error(c_f1) > 0.1);
-        let plan = Planner::new(&told, c_f1, 1e-3, Some(5.5)).plan(&guess).unwrap();
+        let plan = planner_on(&told, c_f1).plan(&guess).unwrap();
         let r = &plan.reference;
         assert_eq!(r.states.len(), guess.states.len());
         assert_eq!(r.states[0], guess.states[0]);
@@ -775,7 +780,7 @@ mod tests {
     #[test]
     fn without_friction_the_plan_is_the_inversion() {
         let (told, guess, c_f1) = problem(0.0);
-        let plan = Planner::new(&told, c_f1, 1e-3, Some(5.5)).plan(&guess).unwrap();
+        let plan = planner_on(&told, c_f1).plan(&guess).unwrap();
         let drift = plan
             .reference
             .states
@@ -807,7 +812,7 @@ mod tests {
         let run = |tracker: PreviewLqr| {
             closed_loop(tracker, &told, guess.states[0], 6000, |_| 0.0).map_or(f64::INFINITY, |e| largest(&e))
         };
-        let plan = Planner::new(&told, c_f1, 1e-3, Some(5.5)).plan(&guess).unwrap();
+        let plan = planner_on(&told, c_f1).plan(&guess).unwrap();
         let along = run(PreviewLqr::along(&spec, plan).unwrap());
         assert!(along < 0.01, "along the plan: max |e_f| {along}");
         let unplanned = TrackerSpec {
@@ -848,7 +853,7 @@ mod tests {
             .unwrap()
             .flat_theta1_coefficient();
         let guess = stable_inversion(&params, smooth, &rest, 1e-3, 6.0).unwrap();
-        let plan = Planner::new(&told, c_f1, 1e-3, Some(5.5)).plan(&guess).unwrap();
+        let plan = planner_on(&told, c_f1).plan(&guess).unwrap();
         let run = |tuning: &PreviewTuning| {
             let spec = TrackerSpec {
                 model: &params,
@@ -884,7 +889,7 @@ mod tests {
         let (near, guess, c_f1) = problem(0.034);
         let (told, ..) = problem(0.038);
         let first = Planner::new(&near, c_f1, 1e-3, Some(5.5)).plan(&guess).unwrap();
-        let planner = Planner::new(&told, c_f1, 1e-3, Some(5.5));
+        let planner = planner_on(&told, c_f1);
         let warm = planner.plan_from(&guess, &first.reference).unwrap();
         let cold = planner.plan(&guess).unwrap();
         assert_fewer_iterations_to_a_near_cost(&warm, &cold);
@@ -899,12 +904,12 @@ mod tests {
         let (told, guess, c_f1) = problem(0.038);
         let planner = Planner {
             joint2_torque: 0.002,
-            ..Planner::new(&told, c_f1, 1e-3, Some(5.5))
+            ..planner_on(&told, c_f1)
         };
         let pushed = planner.plan(&guess).unwrap();
         let r = &pushed.reference;
         assert_holds_f_as_a_rollout(&told, r, 0.002, c_f1);
-        let still = Planner::new(&told, c_f1, 1e-3, Some(5.5)).plan(&guess).unwrap();
+        let still = planner_on(&told, c_f1).plan(&guess).unwrap();
         let apart = torques_apart(&pushed, &still);
         assert!(apart > 1e-3, "max |Δτ1| {apart}");
     }
@@ -916,7 +921,7 @@ mod tests {
     #[test]
     fn a_plan_of_ten_sample_steps_is_a_trajectory_of_every_sample() {
         let (told, guess, c_f1) = problem(0.038);
-        let fine = Planner::new(&told, c_f1, 1e-3, Some(5.5));
+        let fine = planner_on(&told, c_f1);
         let coarse = Planner {
             tuning: PlanTuning {
                 stride: 10,
@@ -958,7 +963,7 @@ mod tests {
                 stride: 10,
                 ..PlanTuning::default()
             },
-            ..Planner::new(&told, c_f1, 1e-3, Some(5.5))
+            ..planner_on(&told, c_f1)
         };
         let plan = planner.plan(&guess).unwrap();
         assert_eq!(plan.reference.states.len(), 1006);
@@ -974,7 +979,7 @@ mod tests {
         let (told, guess, c_f1) = problem(0.038);
         let held = Planner {
             joint2_torque: 0.002,
-            ..Planner::new(&told, c_f1, 1e-3, Some(5.5))
+            ..planner_on(&told, c_f1)
         };
         let decaying = Planner {
             joint2_time_constant: 0.5,
@@ -988,7 +993,7 @@ mod tests {
             assert_eq!(next, r.states[k + 1], "k = {k}");
         }
         assert!(r.max_flat_error(c_f1) < 0.01);
-        let without = Planner::new(&told, c_f1, 1e-3, Some(5.5)).plan(&guess).unwrap();
+        let without = planner_on(&told, c_f1).plan(&guess).unwrap();
         assert!(torques_apart(&plan, &held.plan(&guess).unwrap()) > 1e-4);
         assert!(torques_apart(&plan, &without) > 1e-4);
     }
