@@ -3,11 +3,13 @@
 //! joint 2, from the frictionless inversion, to convergence. The work is the same at
 //! every run (the plan is deterministic); the bench prints the iterations it takes.
 //! Twice: a plan step a sample (the default), and plan steps of 10 samples
-//! (`PlanTuning::stride`).
+//! (`PlanTuning::stride`). Then 30 iterations of plan steps of 10 samples, none
+//! stopping early, on the told model and on it with `Trigonometry::SumIdentities`:
+//! the same work with the two trigonometries.
 
 use std::hint::black_box;
 
-use adrc::model::{Friction, Pendubot};
+use adrc::model::{Friction, Pendubot, Trigonometry};
 use adrc::preview::{stable_inversion, PlanTuning, Planner};
 use adrc::{Linearization, PhysicalParams, Schedule};
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -36,11 +38,33 @@ fn plan(c: &mut Criterion) {
         },
         ..every_sample
     };
+    // The two trigonometries at the same work: 30 iterations, none stopping early
+    // (FDDP's path, and so its iterations to convergence, moves with the last
+    // bits of the model).
+    let by_sums = told.with_trigonometry(Trigonometry::SumIdentities);
+    let thirty = PlanTuning {
+        iterations: 30,
+        tolerance: 0.0,
+        ..ten_samples.tuning
+    };
+    let thirty_exact = Planner {
+        tuning: thirty,
+        ..ten_samples
+    };
+    let thirty_by_sums = Planner {
+        model: &by_sums,
+        ..thirty_exact
+    };
     let mut group = c.benchmark_group("plan");
     group.sample_size(10);
     for (name, planner) in [
         ("first move, 6 000 samples, coulomb 0.038", every_sample),
         ("first move, 600 steps of 10 samples, coulomb 0.038", ten_samples),
+        ("first move, 600 steps of 10 samples, 30 iterations", thirty_exact),
+        (
+            "first move, 600 steps of 10 samples, 30 iterations, sum identities",
+            thirty_by_sums,
+        ),
     ] {
         let once = planner.plan(&guess).unwrap();
         println!(

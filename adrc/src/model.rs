@@ -133,6 +133,23 @@ fn axpy(x: &State, a: f64, d: &State) -> State {
     [x[0] + a * d[0], x[1] + a * d[1], x[2] + a * d[2], x[3] + a * d[3]]
 }
 
+/// How [`Pendubot::derivative`] and [`Pendubot::derivative_jacobian`] evaluate the
+/// sines and cosines of θ1, θ2 and θ1 + θ2.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Trigonometry {
+    /// The standard library's sin and cos of each angle: the plant's, and every
+    /// controller's model (the default).
+    #[default]
+    Exact,
+    /// One sincos of θ1 and one of θ2 (the `libm` crate: one range reduction for
+    /// both), and those of θ1 + θ2 from the angle-sum identities,
+    /// cos(θ1 + θ2) = c1 c2 − s1 s2 and sin(θ1 + θ2) = s1 c2 + c1 s2. The values
+    /// differ from [`Self::Exact`]'s by a few units of the last place; the
+    /// planner's model uses it, where (1) is evaluated a few hundred thousand times a
+    /// replan and glibc's sin and cos are half of the time (docs/FRICTION.md).
+    SumIdentities,
+}
+
 /// The Pendubot of (1) with the Coriolis matrix derived from Euler–Lagrange
 /// (ERRATA.md).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -140,6 +157,34 @@ pub struct Pendubot {
     betas: Betas,
     g: f64,
     friction: Friction,
+    trigonometry: Trigonometry,
+}
+
+/// sin θ2, cos θ2, cos θ1 and cos(θ1 + θ2), as [`Pendubot::derivative`] needs them.
+#[inline]
+fn angles_of_derivative(trigonometry: Trigonometry, t1: f64, t2: f64) -> (f64, f64, f64, f64) {
+    match trigonometry {
+        Trigonometry::Exact => {
+            let (s2, c2) = t2.sin_cos();
+            (s2, c2, t1.cos(), (t1 + t2).cos())
+        }
+        Trigonometry::SumIdentities => {
+            let ((s1, c1), (s2, c2)) = (libm::sincos(t1), libm::sincos(t2));
+            (s2, c2, c1, c1 * c2 - s1 * s2)
+        }
+    }
+}
+
+/// (sin, cos) of θ1, θ2 and θ1 + θ2, as [`Pendubot::derivative_jacobian`] needs them.
+#[inline]
+fn angles_of_jacobian(trigonometry: Trigonometry, t1: f64, t2: f64) -> [(f64, f64); 3] {
+    match trigonometry {
+        Trigonometry::Exact => [t1.sin_cos(), t2.sin_cos(), (t1 + t2).sin_cos()],
+        Trigonometry::SumIdentities => {
+            let ((s1, c1), (s2, c2)) = (libm::sincos(t1), libm::sincos(t2));
+            [(s1, c1), (s2, c2), (s1 * c2 + c1 * s2, c1 * c2 - s1 * s2)]
+        }
+    }
 }
 
 impl Pendubot {
@@ -149,13 +194,30 @@ impl Pendubot {
             betas: params.betas(),
             g: params.g,
             friction,
+            trigonometry: Trigonometry::Exact,
         }
     }
 
     /// A Pendubot with the given β1..β5, gravity `g` and friction (a model that
     /// need not come from physical parameters: one β scaled, a rotor added).
     pub fn from_betas(betas: Betas, g: f64, friction: Friction) -> Self {
-        Self { betas, g, friction }
+        Self {
+            betas,
+            g,
+            friction,
+            trigonometry: Trigonometry::Exact,
+        }
+    }
+
+    /// The same model with its sines and cosines evaluated as `trigonometry` says
+    /// ([`Trigonometry::Exact`] unless so changed).
+    pub fn with_trigonometry(self, trigonometry: Trigonometry) -> Self {
+        Self { trigonometry, ..self }
+    }
+
+    /// How the model evaluates its sines and cosines.
+    pub fn trigonometry(&self) -> Trigonometry {
+        self.trigonometry
     }
 
     /// β1..β5 of the model.
@@ -216,9 +278,7 @@ impl Pendubot {
         let [t1, t2, w1, w2] = *x;
         let Betas { b1, b2, b3, b4, b5 } = self.betas;
         let g = self.g;
-        let (s2, c2) = t2.sin_cos();
-        let c1 = t1.cos();
-        let c12 = (t1 + t2).cos();
+        let (s2, c2, c1, c12) = angles_of_derivative(self.trigonometry, t1, t2);
         // M(q) entries.
         let m11 = b1 + b2 + 2.0 * b3 * c2;
         let m12 = b2 + b3 * c2;
@@ -260,9 +320,7 @@ impl Pendubot {
         let [t1, t2, w1, w2] = *x;
         let Betas { b1, b2, b3, b4, b5 } = self.betas;
         let g = self.g;
-        let (s2, c2) = t2.sin_cos();
-        let (s1, c1) = t1.sin_cos();
-        let (s12, c12) = (t1 + t2).sin_cos();
+        let [(s1, c1), (s2, c2), (s12, c12)] = angles_of_jacobian(self.trigonometry, t1, t2);
         let m11 = b1 + b2 + 2.0 * b3 * c2;
         let m12 = b2 + b3 * c2;
         let m22 = b2;
@@ -421,6 +479,33 @@ mod tests {
                 assert!((b - fb).amax() < 1e-6 * scale, "∂ẋ/∂τ1 at {x:?}");
             }
         }
+    }
+
+    /// The sum identities give (1) and its Jacobians to rounding, over every
+    /// quadrant of θ1, θ2 and their sum, and the exact evaluation stays the default.
+    #[test]
+    fn the_sum_identities_give_the_model_to_rounding() {
+        let exact = with_friction();
+        assert_eq!(exact.trigonometry(), Trigonometry::Exact);
+        let sums = exact.with_trigonometry(Trigonometry::SumIdentities);
+        let mut worst = 0.0f64;
+        for i in 0..40 {
+            let t1 = -6.0 + 0.31 * f64::from(i);
+            for j in 0..40 {
+                let x = [t1, 4.0 - 0.23 * f64::from(j), 0.7, -0.013];
+                let (f, a, b) = exact.derivative_jacobian(&x, 0.7, -0.03);
+                let (fs, as_, bs) = sums.derivative_jacobian(&x, 0.7, -0.03);
+                assert_eq!(fs, sums.derivative(&x, 0.7, -0.03), "ẋ at {x:?}");
+                let apart = (0..4).map(|k| (f[k] - fs[k]).abs()).fold(0.0, f64::max);
+                let scale = 1.0 + a.amax();
+                worst = worst
+                    .max(apart / scale)
+                    .max((a - as_).amax() / scale)
+                    .max((b - bs).amax() / scale);
+            }
+        }
+        assert!(worst > 0.0, "the identities are a different evaluation");
+        assert!(worst < 1e-13, "{worst}");
     }
 
     #[test]
