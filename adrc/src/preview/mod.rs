@@ -21,7 +21,7 @@ pub mod probing;
 pub mod tracker;
 
 pub use identify::{CoulombEstimator, CoulombSums, Probe, ViscousEstimator, WindowSums};
-pub use plan::{Plan, PlanError, PlanTuning, Planner};
+pub use plan::{Plan, PlanError, PlanSearch, PlanTuning, Planner};
 pub use probing::{PreviewState, ProbingPreview};
 pub use tracker::{
     stable_inversion, Estimate, InversionJob, PreviewError, PreviewLqr, PreviewTuning, Reference, TrackerJob,

@@ -60,10 +60,12 @@
 //! # Limits
 //!
 //! - The planner is told the friction; nothing here estimates it.
-//! - A plan is computed at once ([`Planner::plan`]), not yet as a job in pieces as the
-//!   stable inversion is: a 25 s plan takes about 9 s on the development machine
-//!   (about 0.1 s an iteration, up to 100 iterations) with a plan step a sample, and
-//!   some 1–2 s with steps of 10 samples, far beyond the budget of a sample.
+//! - A plan is computed at once ([`Planner::plan`]), or an iteration at a time
+//!   ([`Planner::search_from`], [`PlanSearch`]), whose iterations are not yet cut
+//!   into pieces of a sample's budget as the stable inversion's are: a 25 s plan
+//!   takes about 9 s on the development machine (about 0.1 s an iteration, up to
+//!   100 iterations) with a plan step a sample, and some 1–2 s with steps of 10
+//!   samples, far beyond the budget of a sample.
 //! - A push that makes joint 2 slide where the plan has it stuck is left to the
 //!   tracker; recoveries that replan ([`Planner::plan_from`]) are an experiment
 //!   (`adrc/examples/plan_recovery.rs`, docs/FRICTION.md).
@@ -512,80 +514,139 @@ impl<'a> Planner<'a> {
     /// first trajectory have the same number of points. A recovery plans towards the
     /// rest it left, from a rollout of the law that caught the Pendubot.
     pub fn plan_from(&self, target: &Reference, first: &Reference) -> Result<Plan, PlanError> {
-        fddp(self, target, first)
+        let mut search = self.search_from(target, first)?;
+        while search.iterate() {}
+        search.finish()
+    }
+
+    /// The FDDP search of [`Self::plan_from`], before its first iteration: the
+    /// caller iterates it ([`PlanSearch::iterate`]) and makes the plan
+    /// ([`PlanSearch::finish`]) when it chooses. Iterated until it is done and
+    /// finished, it is [`Self::plan_from`] to the bit.
+    pub fn search_from<'s>(
+        &'s self,
+        target: &'s Reference,
+        first: &Reference,
+    ) -> Result<PlanSearch<'s>, PlanError> {
+        let (c_f1, tuning) = (self.c_f1, &self.tuning);
+        let points = first.states.len();
+        let consistent = target.states.len() == points
+            && target.torques.len() >= points - 1
+            && first.torques.len() >= points - 1
+            && target.flat.len() == points;
+        if points < 2 || !consistent {
+            return Err(PlanError::Guess(points));
+        }
+        let q = state_weight(tuning.q, tuning.q_flat, c_f1);
+        let problem = Problem::new(self, target, q);
+        let first = at_plan_points(first, &problem.spans);
+        let trajectory = problem.trajectory(first.states, &first.torques);
+        let merit = problem.merit(&trajectory);
+        Ok(PlanSearch {
+            problem,
+            target,
+            trajectory,
+            merit,
+            mu: MU_START,
+            accepted: 0,
+            iterations: 0,
+            last_pass: None,
+            converged: false,
+        })
     }
 }
 
-/// [`Planner::plan_from`].
-fn fddp(planner: &Planner, target: &Reference, first: &Reference) -> Result<Plan, PlanError> {
-    let (c_f1, tuning) = (planner.c_f1, &planner.tuning);
-    let points = first.states.len();
-    let consistent = target.states.len() == points
-        && target.torques.len() >= points - 1
-        && first.torques.len() >= points - 1
-        && target.flat.len() == points;
-    if points < 2 || !consistent {
-        return Err(PlanError::Guess(points));
-    }
-    let q = state_weight(tuning.q, tuning.q_flat, c_f1);
-    let coarse = Problem::new(planner, target, q);
-    let first = at_plan_points(first, &coarse.spans);
-    let start = coarse.trajectory(first.states, &first.torques);
-    let optimised = optimise(&coarse, start, tuning.iterations);
-    rollout(&coarse, target, &optimised)
-}
-
-/// What FDDP ends with: the last trajectory, the last backward pass (its gains
-/// close the final rollout's loop) and the iterations whose step was taken.
-struct Optimised {
+/// An FDDP search ([`Planner::search_from`]) that goes one iteration at a time, so
+/// that its caller can stop between iterations: to keep the most promising of
+/// several starts, or to spread a plan over samples.
+pub struct PlanSearch<'a> {
+    problem: Problem<'a>,
+    /// The target a sample at a time, for the final rollout's cost.
+    target: &'a Reference,
     trajectory: Trajectory,
-    pass: Option<Pass>,
+    merit: f64,
+    mu: f64,
     accepted: usize,
+    iterations: usize,
+    /// The last backward pass: its gains close the final rollout's loop.
+    last_pass: Option<Pass>,
+    converged: bool,
 }
 
-/// FDDP (module docs) from `t`, `iterations` at most.
-fn optimise(p: &Problem, mut t: Trajectory, iterations: usize) -> Optimised {
-    let plan_steps = p.spans.len();
-    let mut merit = p.merit(&t);
-    let mut mu = MU_START;
-    let mut accepted = 0;
-    let mut last_pass = None;
-    for _ in 0..iterations {
-        let steps: Vec<_> = (0..plan_steps)
+impl PlanSearch<'_> {
+    /// One FDDP iteration (module docs): the Jacobians along the trajectory, the
+    /// backward pass and the line search. Whether the search goes on: false once it
+    /// has converged or used its iterations (then this does nothing).
+    pub fn iterate(&mut self) -> bool {
+        if self.is_done() {
+            return false;
+        }
+        self.iterations += 1;
+        let p = &self.problem;
+        let t = &self.trajectory;
+        let steps: Vec<_> = (0..p.spans.len())
             .map(|k| p.jacobians(k, &t.xs[k], t.us[k]))
             .collect();
-        let Some(pass) = backward(p, &t, &steps, mu) else {
-            mu = (mu * 10.0).min(MU_MAX);
-            continue;
+        let Some(pass) = backward(p, t, &steps, self.mu) else {
+            self.mu = (self.mu * 10.0).min(MU_MAX);
+            return !self.is_done();
         };
+        let before = self.merit;
         let mut taken = false;
-        let before = merit;
         for alpha in STEP_LENGTHS {
-            if let Some(next) = forward(p, &t, &pass, alpha) {
+            if let Some(next) = forward(p, &self.trajectory, &pass, alpha) {
                 let new_merit = p.merit(&next);
-                if new_merit < merit {
-                    (t, merit) = (next, new_merit);
+                if new_merit < self.merit {
+                    (self.trajectory, self.merit) = (next, new_merit);
                     taken = true;
                     break;
                 }
             }
         }
-        last_pass = Some(pass);
+        self.last_pass = Some(pass);
         if taken {
-            accepted += 1;
-            mu = (mu / 3.0).max(MU_MIN);
+            self.accepted += 1;
+            self.mu = (self.mu / 3.0).max(MU_MIN);
             // Feasible, and the last step gained next to nothing: converged.
-            if t.is_feasible() && before - merit <= p.tuning().tolerance * merit {
-                break;
+            let tolerance = self.problem.tuning().tolerance;
+            if self.trajectory.is_feasible() && before - self.merit <= tolerance * self.merit {
+                self.converged = true;
             }
         } else {
-            mu = (mu * 10.0).min(MU_MAX);
+            self.mu = (self.mu * 10.0).min(MU_MAX);
         }
+        !self.is_done()
     }
-    Optimised {
-        trajectory: t,
-        pass: last_pass,
-        accepted,
+
+    /// Whether the search has converged or used its iterations.
+    pub fn is_done(&self) -> bool {
+        self.converged || self.iterations >= self.problem.tuning().iterations
+    }
+
+    /// The merit J + w_gap Σ |f̄_k|₁ of the current trajectory on the plan's points.
+    pub fn merit(&self) -> f64 {
+        self.merit
+    }
+
+    /// The iterations made so far, taken or not.
+    pub fn iterations(&self) -> usize {
+        self.iterations
+    }
+
+    /// The largest defect |f̄_k|∞ of the current trajectory.
+    pub fn max_defect(&self) -> f64 {
+        self.trajectory.max_defect()
+    }
+
+    /// The plan: the final rollout around the current trajectory.
+    pub fn finish(self) -> Result<Plan, PlanError> {
+        rollout(
+            &self.problem,
+            self.target,
+            &self.trajectory,
+            self.last_pass.as_ref(),
+            self.accepted,
+        )
     }
 }
 
@@ -599,9 +660,14 @@ fn sample_step(planner: &Planner, k: usize, x: &State, tau1: f64) -> State {
 /// sample at a time, which makes it feasible (every plan point a step of the model
 /// from the one before). Within a plan step of several samples, the feedback of its
 /// gain acts at every sample on the deviation from x̄_k's own samples under ū_k.
-fn rollout(p: &Problem, target: &Reference, optimised: &Optimised) -> Result<Plan, PlanError> {
+fn rollout(
+    p: &Problem,
+    target: &Reference,
+    t: &Trajectory,
+    pass: Option<&Pass>,
+    accepted: usize,
+) -> Result<Plan, PlanError> {
     let planner = p.planner;
-    let t = &optimised.trajectory;
     let n = target.states.len() - 1;
     let mut states = Vec::with_capacity(n + 1);
     let mut torques = Vec::with_capacity(n + 1);
@@ -611,10 +677,7 @@ fn rollout(p: &Problem, target: &Reference, optimised: &Optimised) -> Result<Pla
         let mut planned = t.xs[k];
         for j in start..start + span {
             let dx = vector(&states[j]) - vector(&planned);
-            let feedback = optimised
-                .pass
-                .as_ref()
-                .map_or(0.0, |pass| (pass.gains[k] * dx)[0]);
+            let feedback = pass.map_or(0.0, |pass| (pass.gains[k] * dx)[0]);
             let u = t.us[k] + feedback;
             if span > 1 {
                 planned = sample_step(planner, j, &planned, t.us[k]);
@@ -647,7 +710,7 @@ fn rollout(p: &Problem, target: &Reference, optimised: &Optimised) -> Result<Pla
         steps,
         cost,
         max_defect: t.max_defect(),
-        accepted: optimised.accepted,
+        accepted,
     })
 }
 
@@ -894,6 +957,53 @@ mod tests {
         let cold = planner.plan(&guess).unwrap();
         assert_fewer_iterations_to_a_near_cost(&warm, &cold);
         assert!(warm.reference.max_flat_error(c_f1) < 0.01);
+    }
+
+    /// A search iterated to its end and finished is the plan of `plan_from`, to the
+    /// bit, its merit falling at every iteration; a finished search iterates no
+    /// more; stopped early, it still finishes to a trajectory of the model.
+    #[test]
+    fn a_search_in_steps_is_the_plan_at_once() {
+        let (told, guess, c_f1) = problem(0.038);
+        let planner = Planner {
+            tuning: PlanTuning {
+                stride: 10,
+                iterations: 30,
+                ..PlanTuning::default()
+            },
+            ..planner_on(&told, c_f1)
+        };
+        let at_once = planner.plan_from(&guess, &guess).unwrap();
+        let mut search = planner.search_from(&guess, &guess).unwrap();
+        let mut merits = vec![search.merit()];
+        while search.iterate() {
+            merits.push(search.merit());
+        }
+        merits.push(search.merit());
+        assert_eq!(search.iterations(), 30);
+        assert!(search.is_done() && !search.iterate() && search.iterations() == 30);
+        assert!(merits.windows(2).all(|m| m[1] <= m[0]), "{merits:?}");
+        assert!(merits[merits.len() - 1] < merits[0]);
+        let in_steps = search.finish().unwrap();
+        assert_eq!(in_steps.reference.states, at_once.reference.states);
+        assert_eq!(in_steps.reference.torques, at_once.reference.torques);
+        assert_eq!(in_steps.cost.to_bits(), at_once.cost.to_bits());
+        assert_eq!(in_steps.accepted, at_once.accepted);
+
+        let mut early = planner.search_from(&guess, &guess).unwrap();
+        for _ in 0..20 {
+            early.iterate();
+        }
+        assert!(early.merit() >= merits[merits.len() - 1]);
+        let plan = early.finish().unwrap();
+        let r = &plan.reference;
+        for k in 0..r.states.len() - 1 {
+            assert_eq!(
+                step(&told, &r.states[k], r.torques[k], 0.0, 1e-3, 2),
+                r.states[k + 1],
+                "{k}"
+            );
+        }
     }
 
     /// A torque held on joint 2 (an estimated push; 0.002 N·m here) is part of the
