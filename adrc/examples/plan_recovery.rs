@@ -39,7 +39,9 @@
 //!     remainder, with REJOIN the target itself, and the catch law's rollout) and
 //!     follows the cheapest plan; with 2, the first of them in that order whose
 //!     plan `MAX_DEFECT` does not refuse (the later starts are planned only if the
-//!     earlier are refused); with 0, the first whose rollout is finite;
+//!     earlier are refused); with 3, every start `SCREEN_ITERATIONS` FDDP
+//!     iterations (default 5), then the one of the lowest merit to the end (the next
+//!     if its rollout is not finite); with 0, the first whose rollout is finite;
 //! 11. with `REJOIN` > 0 a recovery plans back onto the schedule's plan (its
 //!     remainder from the next sample, the final rest held after it) instead of to
 //!     the final rest, that remainder from the start being one more start, and once
@@ -59,7 +61,14 @@
 //!     fixed sample. No replan is decided while one is pending;
 //! 15. `SUBSTEPS` and `STRIDE_SUBSTEPS` are the recovery plans' RK4 sub-steps a
 //!     sample (final rollout) and a plan step of several samples (FDDP): by default
-//!     `PlanTuning::default()`'s, 2 and 4.
+//!     `PlanTuning::default()`'s, 2 and 4;
+//! 16. `TOLERANCE` is the recovery plans' FDDP tolerance (`PlanTuning::tolerance`,
+//!     default 1e-6): a feasible plan whose last step gained less than that
+//!     fraction of its merit is taken;
+//! 17. with `SUM_IDENTITIES` > 0 every plan (the schedule's and the recoveries') is
+//!     made on the told model with `Trigonometry::SumIdentities`: a sincos of each
+//!     angle and the sum's by the identities. The estimator, the prediction of the
+//!     handover state and the plant keep the exact trigonometry.
 //!
 //! With the environment variable `ALL_PLANS` set, every replan is printed with its
 //! cost, accepted iterations, largest defect, d̂2 and the estimate's distance from
@@ -71,7 +80,7 @@
 //! not a controller.
 //!
 //! ```text
-//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP] [PLANT_C] [PROBE] [PROBE_SLIDE] [STRIDE] [RECOVERY_STRIDE] [PUSH_DECAY_S] [BOTH_STARTS] [REJOIN] [PROBE_CUT_S] [MAX_DEFECT] [LATENCY_S] [SUBSTEPS] [STRIDE_SUBSTEPS]
+//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP] [PLANT_C] [PROBE] [PROBE_SLIDE] [STRIDE] [RECOVERY_STRIDE] [PUSH_DECAY_S] [BOTH_STARTS] [REJOIN] [PROBE_CUT_S] [MAX_DEFECT] [LATENCY_S] [SUBSTEPS] [STRIDE_SUBSTEPS] [TOLERANCE] [SUM_IDENTITIES] [SCREEN_ITERATIONS]
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 2 6 0      # catch, then one plan
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20        # receding horizon
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20 10 1e-3 # and d2
@@ -88,7 +97,7 @@ mod common {
 
 use std::f64::consts::FRAC_PI_2;
 
-use adrc::model::{rk4, Friction, Pendubot, State};
+use adrc::model::{rk4, Friction, Pendubot, State, Trigonometry};
 use adrc::preview::tracker::{hold, state_weight};
 use adrc::preview::{
     stable_inversion, CoulombEstimator, CoulombSums, PlanTuning, Planner, PreviewLqr, PreviewTuning,
@@ -123,12 +132,15 @@ fn main() {
         stride: arg(14, stride as f64) as usize,
         substeps: arg(21, f64::from(PlanTuning::default().substeps)) as u32,
         stride_substeps: arg(22, f64::from(PlanTuning::default().stride_substeps)) as u32,
+        tolerance: arg(23, PlanTuning::default().tolerance),
         ..PlanTuning::default()
     };
     let q_push = arg(7, 0.0);
     let starts_mode = arg(16, 0.0);
     let both_starts = starts_mode == 1.0;
-    let first_accepted = starts_mode >= 2.0;
+    let first_accepted = starts_mode == 2.0;
+    let screening = starts_mode >= 3.0;
+    let screen_iterations = arg(25, 5.0) as usize;
     let rejoin = arg(17, 0.0) > 0.0;
     let max_defect = Some(arg(19, 0.0)).filter(|&d| d > 0.0);
     let latency = (arg(20, 0.0) / TS).round().max(1.0) as u64;
@@ -163,6 +175,13 @@ fn main() {
         ..smooth
     };
     let (told, frictionless) = (Pendubot::new(&params, friction), Pendubot::new(&params, smooth));
+    // The planners' model: the told one, its trigonometry by the sum identities
+    // with `SUM_IDENTITIES` > 0.
+    let planned_on = told.with_trigonometry(if arg(24, 0.0) > 0.0 {
+        Trigonometry::SumIdentities
+    } else {
+        Trigonometry::Exact
+    });
     let c_f1 = adrc::Linearization::new(&params)
         .unwrap()
         .flat_theta1_coefficient();
@@ -179,7 +198,7 @@ fn main() {
         tuning: &tuning,
     };
     let guess = stable_inversion(&params, smooth, &schedule, TS, 25.0).unwrap();
-    let mut schedule_planner = Planner::new(&told, c_f1, TS, Some(LIMIT));
+    let mut schedule_planner = Planner::new(&planned_on, c_f1, TS, Some(LIMIT));
     schedule_planner.tuning.stride = stride;
     // A plan of coarse steps whose rollout diverges: the plan of every sample.
     let schedule_plan = schedule_planner.plan(&guess).unwrap_or_else(|e| {
@@ -319,7 +338,7 @@ fn main() {
                     joint2_torque: estimate[5],
                     joint2_time_constant: push_decay,
                     tuning: recovery_tuning,
-                    ..Planner::new(&told, c_f1, TS, Some(LIMIT))
+                    ..Planner::new(&planned_on, c_f1, TS, Some(LIMIT))
                 };
                 let n = (horizon / TS).round() as usize;
                 // The rest, or the schedule's plan from the next sample on.
@@ -374,7 +393,33 @@ fn main() {
                 });
                 // The first trajectories in the order they are tried.
                 let starts: Vec<&Reference> = warm.iter().chain(onto.iter()).chain([&cold]).collect();
-                let planned = if both_starts {
+                let planned = if screening {
+                    // Every start a few iterations, then the best merit to the end;
+                    // the next best if its rollout is not finite.
+                    let mut searches: Vec<_> = starts
+                        .iter()
+                        .filter_map(|first| planner.search_from(&target, first).ok())
+                        .collect();
+                    for search in &mut searches {
+                        for _ in 0..screen_iterations {
+                            if !search.iterate() {
+                                break;
+                            }
+                        }
+                    }
+                    searches.sort_by(|a, b| a.merit().total_cmp(&b.merit()));
+                    let mut planned = None;
+                    for mut search in searches {
+                        while search.iterate() {}
+                        let plan = search.finish();
+                        let finite = plan.is_ok();
+                        planned = Some(plan);
+                        if finite {
+                            break;
+                        }
+                    }
+                    planned.unwrap_or_else(|| planner.plan_from(&target, starts[0]))
+                } else if both_starts {
                     // Every start, and the cheapest plan.
                     starts
                         .iter()
