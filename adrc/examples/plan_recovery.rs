@@ -68,7 +68,11 @@
 //! 17. with `SUM_IDENTITIES` > 0 every plan (the schedule's and the recoveries') is
 //!     made on the told model with `Trigonometry::SumIdentities`: a sincos of each
 //!     angle and the sum's by the identities. The estimator, the prediction of the
-//!     handover state and the plant keep the exact trigonometry.
+//!     handover state and the plant keep the exact trigonometry;
+//! 18. with `CATCH_ON_REFUSAL` > 0 a replan that is refused or fails hands the
+//!     loop to the catch law, and the replans that follow plan as a recovery's
+//!     first does (from the next sample on, the catch law's rollout a start), until
+//!     one is taken.
 //!
 //! With the environment variable `ALL_PLANS` set, every replan is printed with its
 //! cost, accepted iterations, largest defect, d̂2 and the estimate's distance from
@@ -80,7 +84,7 @@
 //! not a controller.
 //!
 //! ```text
-//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP] [PLANT_C] [PROBE] [PROBE_SLIDE] [STRIDE] [RECOVERY_STRIDE] [PUSH_DECAY_S] [BOTH_STARTS] [REJOIN] [PROBE_CUT_S] [MAX_DEFECT] [LATENCY_S] [SUBSTEPS] [STRIDE_SUBSTEPS] [TOLERANCE] [SUM_IDENTITIES] [SCREEN_ITERATIONS]
+//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP] [PLANT_C] [PROBE] [PROBE_SLIDE] [STRIDE] [RECOVERY_STRIDE] [PUSH_DECAY_S] [BOTH_STARTS] [REJOIN] [PROBE_CUT_S] [MAX_DEFECT] [LATENCY_S] [SUBSTEPS] [STRIDE_SUBSTEPS] [TOLERANCE] [SUM_IDENTITIES] [SCREEN_ITERATIONS] [CATCH_ON_REFUSAL]
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 2 6 0      # catch, then one plan
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20        # receding horizon
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20 10 1e-3 # and d2
@@ -141,6 +145,7 @@ fn main() {
     let first_accepted = starts_mode == 2.0;
     let screening = starts_mode >= 3.0;
     let screen_iterations = arg(25, 5.0) as usize;
+    let catch_on_refusal = arg(26, 0.0) > 0.0;
     let rejoin = arg(17, 0.0) > 0.0;
     let max_defect = Some(arg(19, 0.0)).filter(|&d| d > 0.0);
     let latency = (arg(20, 0.0) / TS).round().max(1.0) as u64;
@@ -488,8 +493,14 @@ fn main() {
                         building_trackers += building.elapsed().as_secs_f64();
                         pending = Some((handover, planned, follower, settled));
                     }
-                    // The current law goes on; the next replan tries again.
-                    Err(why) => println!("{t:.3} s: plan {replans} {why}"),
+                    // The current law goes on, or with CATCH_ON_REFUSAL the catch
+                    // law; the next replan tries again.
+                    Err(why) => {
+                        println!("{t:.3} s: plan {replans} {why}");
+                        if catch_on_refusal {
+                            recovery = recovery.take().map(|(since, _)| (since, None));
+                        }
+                    }
                 }
                 planning.push(planning_began.elapsed().as_secs_f64());
             }
@@ -541,12 +552,23 @@ fn main() {
     if !planning.is_empty() {
         let mean = planning.iter().sum::<f64>() / planning.len() as f64;
         let max = planning.iter().copied().fold(0.0, f64::max);
+        // A planner on a core of its own would have kept the loop waiting at the
+        // handover by what a replan took beyond the latency.
+        let budget = latency as f64 * TS;
+        let late: Vec<f64> = planning
+            .iter()
+            .map(|&p| p - budget)
+            .filter(|&w| w > 0.0)
+            .collect();
         println!(
-            "planning: {} replans, {:.1} ms each on average, {:.1} ms at most (wall time of this thread, the plan's tracker included: {:.1} ms on average)",
+            "planning: {} replans, {:.1} ms each on average, {:.1} ms at most (wall time of this thread, the plan's tracker included: {:.1} ms on average); {} longer than the handover's {:.0} ms, by {:.1} ms in all",
             planning.len(),
             mean * 1e3,
             max * 1e3,
-            building_trackers * 1e3 / planning.len() as f64
+            building_trackers * 1e3 / planning.len() as f64,
+            late.len(),
+            budget * 1e3,
+            late.iter().sum::<f64>() * 1e3
         );
     }
     println!(
