@@ -72,11 +72,19 @@
 //! 18. with `CATCH_ON_REFUSAL` > 0 a replan that is refused or fails hands the
 //!     loop to the catch law, and the replans that follow plan as a recovery's
 //!     first does (from the next sample on, the catch law's rollout a start), until
-//!     one is taken.
+//!     one is taken;
+//! 19. `SCHEDULE_TOLERANCE` is the FDDP tolerance of the schedule's plan (default
+//!     1e-6, as `TOLERANCE`'s);
+//! 20. with `PLANNER_BUSY` > 0 every replan, taken or refused, keeps the planner
+//!     busy for `LATENCY_S`: no replan is decided before then. Without it a refused
+//!     replan frees the planner at once, and while the catch law holds the Pendubot
+//!     a replan is tried at every sample, more than a planner beside the loop could
+//!     make.
 //!
-//! With the environment variable `ALL_PLANS` set, every replan is printed with its
-//! cost, accepted iterations, largest defect, d̂2 and the estimate's distance from
-//! the final rest (else every tenth, with its cost).
+//! With the environment variable `ALL_PLANS` set, the schedule's plan is printed
+//! with its iterations and wall time, and every replan with its cost, accepted
+//! iterations, largest defect, d̂2 and the estimate's distance from the final rest
+//! (else every tenth replan, with its cost).
 //!
 //! The estimator is the model itself with the told friction (RK4), corrected by the
 //! steady-state Kalman gain of the frictionless rest. Every plan is computed at
@@ -84,7 +92,7 @@
 //! not a controller.
 //!
 //! ```text
-//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP] [PLANT_C] [PROBE] [PROBE_SLIDE] [STRIDE] [RECOVERY_STRIDE] [PUSH_DECAY_S] [BOTH_STARTS] [REJOIN] [PROBE_CUT_S] [MAX_DEFECT] [LATENCY_S] [SUBSTEPS] [STRIDE_SUBSTEPS] [TOLERANCE] [SUM_IDENTITIES] [SCREEN_ITERATIONS] [CATCH_ON_REFUSAL]
+//! cargo run --release -p adrc --example plan_recovery -- C CATCH_S HORIZON_S EVERY_S [ITERATIONS] [Q_FLAT] [Q_PUSH] [Q_RATE2] [SLIP] [PLANT_C] [PROBE] [PROBE_SLIDE] [STRIDE] [RECOVERY_STRIDE] [PUSH_DECAY_S] [BOTH_STARTS] [REJOIN] [PROBE_CUT_S] [MAX_DEFECT] [LATENCY_S] [SUBSTEPS] [STRIDE_SUBSTEPS] [TOLERANCE] [SUM_IDENTITIES] [SCREEN_ITERATIONS] [CATCH_ON_REFUSAL] [SCHEDULE_TOLERANCE] [PLANNER_BUSY]
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 2 6 0      # catch, then one plan
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20        # receding horizon
 //! cargo run --release -p adrc --example plan_recovery -- 0.0152 0 3 0.1 20 10 1e-3 # and d2
@@ -146,6 +154,7 @@ fn main() {
     let screening = starts_mode >= 3.0;
     let screen_iterations = arg(25, 5.0) as usize;
     let catch_on_refusal = arg(26, 0.0) > 0.0;
+    let planner_busy = arg(28, 0.0) > 0.0;
     let rejoin = arg(17, 0.0) > 0.0;
     let max_defect = Some(arg(19, 0.0)).filter(|&d| d > 0.0);
     let latency = (arg(20, 0.0) / TS).round().max(1.0) as u64;
@@ -205,12 +214,22 @@ fn main() {
     let guess = stable_inversion(&params, smooth, &schedule, TS, 25.0).unwrap();
     let mut schedule_planner = Planner::new(&planned_on, c_f1, TS, Some(LIMIT));
     schedule_planner.tuning.stride = stride;
+    schedule_planner.tuning.tolerance = arg(27, PlanTuning::default().tolerance);
     // A plan of coarse steps whose rollout diverges: the plan of every sample.
+    let schedule_planning = std::time::Instant::now();
     let schedule_plan = schedule_planner.plan(&guess).unwrap_or_else(|e| {
         println!("the schedule's plan at stride {stride}: {e}; planned at stride 1");
         schedule_planner.tuning.stride = 1;
         schedule_planner.plan(&guess).unwrap()
     });
+    if std::env::var_os("ALL_PLANS").is_some() {
+        println!(
+            "the schedule's plan: {} iterations taken, defect {:.1e}, {:.0} ms",
+            schedule_plan.accepted,
+            schedule_plan.max_defect,
+            schedule_planning.elapsed().as_secs_f64() * 1e3
+        );
+    }
     let r = &schedule_plan.reference;
     // f* of the schedule, against which e_f is measured whatever the tracker follows.
     let schedule_flat = r.flat.clone();
@@ -301,6 +320,8 @@ fn main() {
     // takes over again, and whether the estimate had settled).
     let mut pending: Option<(u64, Reference, Option<PreviewLqr>, bool)> = None;
     let mut planning = Vec::new();
+    // With PLANNER_BUSY, the first sample at which the planner may take a replan.
+    let mut planner_free_at = 0u64;
     let mut building_trackers = 0.0;
     for k in first..50_000u64 {
         let t = k as f64 * TS;
@@ -324,7 +345,7 @@ fn main() {
             }
             let due = elapsed >= catch && (last.is_none() || (every > 0 && (elapsed - catch) % every == 0));
             recovery = Some((since, last));
-            if due && pending.is_none() {
+            if due && pending.is_none() && k >= planner_free_at {
                 let planning_began = std::time::Instant::now();
                 // The state at the handover, predicted under the current law.
                 let handover = k + latency;
@@ -455,6 +476,9 @@ fn main() {
                     planned
                 };
                 replans += 1;
+                if planner_busy {
+                    planner_free_at = k + latency;
+                }
                 // A plan FDDP left infeasible by more than MAX_DEFECT is refused.
                 let planned = planned
                     .map_err(|e| format!("failed: {e}"))
