@@ -79,7 +79,8 @@
 //!     busy for `LATENCY_S`: no replan is decided before then. Without it a refused
 //!     replan frees the planner at once, and while the catch law holds the Pendubot
 //!     a replan is tried at every sample, more than a planner beside the loop could
-//!     make.
+//!     make. With `CATCH_ON_REFUSAL` too, a refused replan hands the loop to the
+//!     catch law at its handover, when a planner beside the loop would tell of it.
 //!
 //! With the environment variable `ALL_PLANS` set, the schedule's plan is printed
 //! with its iterations and wall time, and every replan with its cost, accepted
@@ -322,6 +323,8 @@ fn main() {
     let mut planning = Vec::new();
     // With PLANNER_BUSY, the first sample at which the planner may take a replan.
     let mut planner_free_at = 0u64;
+    // With PLANNER_BUSY and CATCH_ON_REFUSAL, the handover sample of a refused replan.
+    let mut refused_at: Option<u64> = None;
     let mut building_trackers = 0.0;
     for k in first..50_000u64 {
         let t = k as f64 * TS;
@@ -521,13 +524,20 @@ fn main() {
                     // law; the next replan tries again.
                     Err(why) => {
                         println!("{t:.3} s: plan {replans} {why}");
-                        if catch_on_refusal {
+                        if catch_on_refusal && planner_busy {
+                            // A planner beside the loop tells of it at the handover.
+                            refused_at = Some(k + latency);
+                        } else if catch_on_refusal {
                             recovery = recovery.take().map(|(since, _)| (since, None));
                         }
                     }
                 }
                 planning.push(planning_began.elapsed().as_secs_f64());
             }
+        }
+        // A refusal told at the next sample: the catch law from there.
+        if refused_at.take_if(|h| *h == k + 1).is_some() {
+            recovery = recovery.take().map(|(since, _)| (since, None));
         }
         // The plan due at the next sample takes over.
         if let Some((handover, planned, follower, settled)) = pending.take_if(|(h, ..)| *h == k + 1) {
