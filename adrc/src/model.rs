@@ -190,12 +190,7 @@ fn angles_of_jacobian(trigonometry: Trigonometry, t1: f64, t2: f64) -> [(f64, f6
 impl Pendubot {
     /// A Pendubot with the given physical parameters and friction.
     pub fn new(params: &PhysicalParams, friction: Friction) -> Self {
-        Self {
-            betas: params.betas(),
-            g: params.g,
-            friction,
-            trigonometry: Trigonometry::Exact,
-        }
+        Self::from_betas(params.betas(), params.g, friction)
     }
 
     /// A Pendubot with the given β1..β5, gravity `g` and friction (a model that

@@ -633,11 +633,6 @@ impl PlanSearch<'_> {
         self.iterations
     }
 
-    /// The largest defect |f̄_k|∞ of the current trajectory.
-    pub fn max_defect(&self) -> f64 {
-        self.trajectory.max_defect()
-    }
-
     /// The plan: the final rollout around the current trajectory.
     pub fn finish(self) -> Result<Plan, PlanError> {
         rollout(
@@ -951,7 +946,7 @@ mod tests {
     fn a_plan_warm_starts_the_plan_of_another_friction() {
         let (near, guess, c_f1) = problem(0.034);
         let (told, ..) = problem(0.038);
-        let first = Planner::new(&near, c_f1, 1e-3, Some(5.5)).plan(&guess).unwrap();
+        let first = planner_on(&near, c_f1).plan(&guess).unwrap();
         let planner = planner_on(&told, c_f1);
         let warm = planner.plan_from(&guess, &first.reference).unwrap();
         let cold = planner.plan(&guess).unwrap();
