@@ -316,15 +316,10 @@ fn main() {
     // The sample the recovery began at, and the plan it follows (None: catching).
     let mut recovery: Option<(u64, Option<Reference>)> = None;
     let mut replans = 0;
-    // A plan requested and not yet handed over: its handover sample, and what the
-    // replan decided (the plan's reference, and its tracker unless the schedule's
-    // takes over again, and whether the estimate had settled).
-    let mut pending: Option<(u64, Reference, Option<PreviewLqr>, bool)> = None;
+    // A replan decided and not yet handed over: its handover sample, and what it
+    // hands over. No replan is decided while one is pending.
+    let mut pending: Option<(u64, Handover)> = None;
     let mut planning = Vec::new();
-    // With PLANNER_BUSY, the first sample at which the planner may take a replan.
-    let mut planner_free_at = 0u64;
-    // With PLANNER_BUSY and CATCH_ON_REFUSAL, the handover sample of a refused replan.
-    let mut refused_at: Option<u64> = None;
     let mut building_trackers = 0.0;
     for k in first..50_000u64 {
         let t = k as f64 * TS;
@@ -348,7 +343,7 @@ fn main() {
             }
             let due = elapsed >= catch && (last.is_none() || (every > 0 && (elapsed - catch) % every == 0));
             recovery = Some((since, last));
-            if due && pending.is_none() && k >= planner_free_at {
+            if due && pending.is_none() {
                 let planning_began = std::time::Instant::now();
                 // The state at the handover, predicted under the current law.
                 let handover = k + latency;
@@ -479,9 +474,6 @@ fn main() {
                     planned
                 };
                 replans += 1;
-                if planner_busy {
-                    planner_free_at = k + latency;
-                }
                 // A plan FDDP left infeasible by more than MAX_DEFECT is refused.
                 let planned = planned
                     .map_err(|e| format!("failed: {e}"))
@@ -516,17 +508,19 @@ fn main() {
                         let settled = deviation(&estimate, &back_at).amax() < SETTLED;
                         let planned = p.reference.clone();
                         let building = std::time::Instant::now();
-                        let follower = (!(rejoin && settled)).then(|| PreviewLqr::along(&spec, p).unwrap());
+                        let follower =
+                            (!(rejoin && settled)).then(|| Box::new(PreviewLqr::along(&spec, p).unwrap()));
                         building_trackers += building.elapsed().as_secs_f64();
-                        pending = Some((handover, planned, follower, settled));
+                        pending = Some((handover, Handover::Plan(planned, follower, settled)));
                     }
                     // The current law goes on, or with CATCH_ON_REFUSAL the catch
                     // law; the next replan tries again.
                     Err(why) => {
                         println!("{t:.3} s: plan {replans} {why}");
-                        if catch_on_refusal && planner_busy {
-                            // A planner beside the loop tells of it at the handover.
-                            refused_at = Some(k + latency);
+                        if planner_busy {
+                            // A planner beside the loop tells of it at the handover,
+                            // and is busy until then.
+                            pending = Some((handover, Handover::Refused));
                         } else if catch_on_refusal {
                             recovery = recovery.take().map(|(since, _)| (since, None));
                         }
@@ -535,23 +529,25 @@ fn main() {
                 planning.push(planning_began.elapsed().as_secs_f64());
             }
         }
-        // A refusal told at the next sample: the catch law from there.
-        if refused_at.take_if(|h| *h == k + 1).is_some() {
-            recovery = recovery.take().map(|(since, _)| (since, None));
-        }
-        // The plan due at the next sample takes over.
-        if let Some((handover, planned, follower, settled)) = pending.take_if(|(h, ..)| *h == k + 1) {
-            let since = recovery.as_ref().map_or(handover, |(since, _)| *since);
-            recovery = (every > 0 && !settled).then_some((since, Some(planned)));
-            if let Some(follower) = follower {
-                tracker = follower;
-                origin = handover;
-            } else {
-                // Back on the schedule's plan: its tracker takes over again.
-                println!("{t:.3} s: back on the schedule's plan");
-                tracker = schedule_tracker.clone();
-                origin = 0;
+        // What is due at the next sample takes over there.
+        match pending.take_if(|(h, _)| *h == k + 1) {
+            Some((handover, Handover::Plan(planned, follower, settled))) => {
+                let since = recovery.as_ref().map_or(handover, |(since, _)| *since);
+                recovery = (every > 0 && !settled).then_some((since, Some(planned)));
+                if let Some(follower) = follower {
+                    tracker = *follower;
+                    origin = handover;
+                } else {
+                    // Back on the schedule's plan: its tracker takes over again.
+                    println!("{t:.3} s: back on the schedule's plan");
+                    tracker = schedule_tracker.clone();
+                    origin = 0;
+                }
             }
+            Some((_, Handover::Refused)) if catch_on_refusal => {
+                recovery = recovery.take().map(|(since, _)| (since, None));
+            }
+            _ => {}
         }
         let mut predicted = [estimate[0], estimate[1], estimate[2], estimate[3]];
         rk4(&told, &mut predicted, tau + estimate[4], estimate[5], TS, 2);
@@ -615,6 +611,16 @@ fn main() {
         x[2],
         x[3]
     );
+}
+
+/// What a replan hands over at its handover sample.
+enum Handover {
+    /// The plan's reference, its tracker unless the schedule's takes over again, and
+    /// whether the estimate had settled.
+    Plan(Reference, Option<Box<PreviewLqr>>, bool),
+    /// A replan refused or failed, with `PLANNER_BUSY`: the planner was busy until
+    /// then, and with `CATCH_ON_REFUSAL` the catch law takes over.
+    Refused,
 }
 
 /// The torque of `tracker` at its sample `kk` for the absolute estimate `x`
