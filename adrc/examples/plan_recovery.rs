@@ -25,7 +25,7 @@
 //!    which shows how well C must be known;
 //! 7. with `PROBE` > 0 the run is told nothing: it starts with the preview's probe
 //!    guessing a stuck joint of friction `PROBE` and handing over to the free guess
-//!    at a δθ̇2 of `PROBE_SLIDE` rad/s (default 0.025; `common::stuck_probe`), on the
+//!    at a δθ̇2 of `PROBE_SLIDE` rad/s (default 0.025; `adrc::preview::guessed`), on the
 //!    plant of PLANT_C. At the takeover (3.2 s) it estimates c from the windows in
 //!    which joint 2 slid (`CoulombEstimator`), and every plan, estimate and recovery
 //!    after is for that ĉ (C is then unused). No window: ĉ = 0;
@@ -104,20 +104,16 @@
 //! cargo run --release -p adrc --example plan_recovery -- 0 0 2.5 0.1 100 10 1e-3 1e5 0.1 0.0076 0.019 0.025 10 20 0 1 1 0.2 1e-2 0.02 1 2 # handed over 20 ms late
 //! ```
 
-mod common {
-    pub mod stuck_probe;
-}
-
 use std::f64::consts::FRAC_PI_2;
 
 use adrc::model::{rk4, Friction, Pendubot, State, Trigonometry};
 use adrc::preview::tracker::{hold, state_weight};
+use adrc::preview::GuessedProbe;
 use adrc::preview::{
     stable_inversion, CoulombEstimator, CoulombSums, PlanTuning, Planner, PreviewLqr, PreviewTuning,
     Reference, TrackerSpec,
 };
 use adrc::riccati::{dare, kalman_gain};
-use common::stuck_probe::GuessedProbe;
 use nalgebra::{DMatrix, DVector, Matrix4, Vector4};
 
 const TS: f64 = 1e-3;
@@ -663,7 +659,7 @@ fn probe(
     cut: Option<u64>,
 ) -> Probed {
     let velocity = plant.friction().coulomb_velocity;
-    let mut probe = GuessedProbe::new(params, guess, slide, velocity, TS, LIMIT);
+    let mut probe = GuessedProbe::new(params, guess, slide, velocity, TS, LIMIT).expect("the probe");
     let estimator = CoulombEstimator::new(params.betas(), params.g, TS, velocity);
     let mut sums = CoulombSums::default();
     let takeover = (adrc::preview::Probe::default().takeover / TS).round() as u64;
@@ -671,17 +667,19 @@ fn probe(
     let mut max_flat_error = 0.0f64;
     let mut end = takeover;
     for k in 0..takeover {
-        if let (Some(handed), Some(cut)) = (probe.handed, cut) {
+        if let (Some(handed), Some(cut)) = (probe.handed(), cut) {
             if k >= handed + cut {
                 end = k;
                 break;
             }
         }
         estimator.update(&mut sums, x[0], x[1]);
-        let sample = probe.step(adrc::Measurement {
-            theta1: x[0],
-            theta2: x[1],
-        });
+        let sample = probe
+            .step(adrc::Measurement {
+                theta1: x[0],
+                theta2: x[1],
+            })
+            .expect("a sample");
         max_flat_error = max_flat_error.max(sample.flat_output.abs());
         rk4(plant, &mut x, sample.tau1, 0.0, TS, 4);
         if (x[0] - FRAC_PI_2).abs() >= FRAC_PI_2 || x[1].abs() >= FRAC_PI_2 {
@@ -691,7 +689,7 @@ fn probe(
     }
     let c_hat = estimator.estimate(&sums).unwrap_or(0.0).max(0.0);
     let handed = probe
-        .handed
+        .handed()
         .map_or("never".to_owned(), |k| format!("at {:.3} s", k as f64 * TS));
     println!(
         "probe: max |e_f| {max_flat_error:.4} rad, free {handed}, ĉ {c_hat:.5} N·m from {} windows",

@@ -1,7 +1,7 @@
 //! The preview's probe of the flat output (`adrc::preview::Probe`: 0.03 rad out and
 //! back in the first rest) on Pendubots with joint-2 Coulomb friction c from 0 to
 //! 0.076 N·m (smoothed at 0.01 rad/s, as in the suite), tracked on a guess of joint 2
-//! (`common::stuck_probe`: free with `C_GUESS` = 0, stuck at friction `C_GUESS`
+//! (`adrc::preview::guessed`: free with `C_GUESS` = 0, stuck at friction `C_GUESS`
 //! otherwise, and with `SLIDE` > 0 stuck first and free once the estimated δθ̇2
 //! exceeds `SLIDE` rad/s), with exact angles and no push, until the probe's decision
 //! at 2.8 s and the takeover at 3.2 s.
@@ -25,14 +25,10 @@
 
 use std::f64::consts::FRAC_PI_2;
 
-mod common {
-    pub mod stuck_probe;
-}
-
 use adrc::model::{rk4, Friction, Pendubot};
+use adrc::preview::GuessedProbe;
 use adrc::preview::{CoulombEstimator, CoulombSums, Probe, ViscousEstimator};
 use adrc::Measurement;
-use common::stuck_probe::GuessedProbe;
 
 /// The plants' joint-2 Coulomb friction (N·m).
 const PLANTS: [f64; 10] = [
@@ -58,7 +54,7 @@ fn main() {
         coulomb_velocity: COULOMB_VELOCITY,
         ..Friction::default()
     };
-    let guessed = GuessedProbe::new(&params, c_guess, slide, COULOMB_VELOCITY, TS, LIMIT);
+    let guessed = GuessedProbe::new(&params, c_guess, slide, COULOMB_VELOCITY, TS, LIMIT).expect("the probe");
     for c in PLANTS {
         let plant = Pendubot::new(
             &params,
@@ -79,10 +75,12 @@ fn main() {
         for k in 0..3300u32 {
             // The reference's rates at this sample, as the preview feeds its estimator.
             let rates = guess.reference_rates();
-            let sample = guess.step(Measurement {
-                theta1: x[0],
-                theta2: x[1],
-            });
+            let sample = guess
+                .step(Measurement {
+                    theta1: x[0],
+                    theta2: x[1],
+                })
+                .expect("a sample");
             flat = flat.max(sample.tracking_error.abs());
             let t = f64::from(k) * TS;
             let difference = (x[1] - last_theta2) / TS;
@@ -106,7 +104,7 @@ fn main() {
         }
         let outcome = fell.map_or("stands".to_owned(), |t| format!("falls at {t:.3} s"));
         let handover = guess
-            .handed
+            .handed()
             .map_or(String::new(), |k| format!(", free from {:.3} s", k as f64 * TS));
         let b_hat = estimator.estimate(&sums).unwrap_or(f64::NAN);
         let (ne, ee) = (0..2).fold((0.0, 0.0), |(ne, ee), i| {

@@ -167,6 +167,10 @@ pub enum StepError {
     /// The control law gave a non-finite torque (the estimates have diverged).
     #[error("the control law produced a non-finite torque; no torque is applied")]
     NonFiniteTorque,
+    /// The replanning variant could not plan the schedule for the friction its
+    /// probe estimated (`preview::replanning`).
+    #[error("no plan of the schedule for the estimated friction; no torque is applied")]
+    NoPlan,
     /// An output of the sample other than the torque is not finite.
     #[error("output {name} of this sample is not finite; the sample is refused")]
     NonFiniteOutput {

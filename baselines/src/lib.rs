@@ -10,14 +10,20 @@
 //! - `preview`: the controller's preview variant (`[controller] variant =
 //!   "preview"`, [`adrc::preview`]): a probe that finds the joint-2 viscous
 //!   coefficient, then the stable inversion of the nonlinear model along the
-//!   schedule tracked by a time-varying LQR (docs/FRICTION.md).
+//!   schedule tracked by a time-varying LQR (docs/FRICTION.md);
+//! - `replanning`: the replanning controller ([`adrc::preview::replanning`]): a
+//!   probe that estimates the joint-2 Coulomb friction, the schedule's plan
+//!   through stick and slip for it, and a replan back onto it after every slip
+//!   (docs/FRICTION.md). Every plan is made in the sample that decides it: exact
+//!   in lockstep, slow in wall-clock time.
 //!
 //! [`adrc::riccati`] is the discrete Riccati solver, written once for every LQR gain.
 
 pub mod lqr;
 
-use adrc::{Discretisation, Variant};
-use lockstep::{ControllerLink, ExperimentConfig, InProcess};
+use adrc::preview::{Replanning, ReplanningTuning};
+use adrc::{Discretisation, Measurement, Sample, Variant};
+use lockstep::{check_sequence, ControllerLink, ExperimentConfig, InProcess, LinkError};
 
 pub use lqr::{Lqr, LqrError, LqrTuning};
 
@@ -25,7 +31,7 @@ pub use lqr::{Lqr, LqrError, LqrTuning};
 #[derive(Debug, thiserror::Error)]
 pub enum BaselineError {
     /// The name is none of [`CONTROLLERS`].
-    #[error("unknown controller {0:?}: the controllers are adrc, adrc-zoh, lqr, preview")]
+    #[error("unknown controller {0:?}: the controllers are adrc, adrc-zoh, lqr, preview, replanning")]
     Unknown(String),
     /// The ADRC of the configuration cannot be built.
     #[error(transparent)]
@@ -33,10 +39,16 @@ pub enum BaselineError {
     /// The LQR cannot be built.
     #[error(transparent)]
     Lqr(#[from] LqrError),
+    /// The replanning controller cannot be built.
+    #[error(transparent)]
+    Replanning(#[from] adrc::preview::ReplanningError),
+    /// The replanning controller needs a command limit.
+    #[error("the replanning controller needs controller.torque_limit")]
+    NoTorqueLimit,
 }
 
 /// The controllers of the suite, by name.
-pub const CONTROLLERS: [&str; 4] = ["adrc", "adrc-zoh", "lqr", "preview"];
+pub const CONTROLLERS: [&str; 5] = ["adrc", "adrc-zoh", "lqr", "preview", "replanning"];
 
 /// Whether `name` is a controller of the suite.
 pub fn is_controller(name: &str) -> bool {
@@ -45,16 +57,16 @@ pub fn is_controller(name: &str) -> bool {
 
 /// Sets what `name` needs in `config`: the controller's variant and
 /// discretisation (`adrc`: the paper's, forward Euler; `adrc-zoh`: the paper's,
-/// zero-order hold; `preview`: the preview variant); nothing for `lqr`, which reads
-/// the model, sample time, torque limit and schedule from `config` as the ADRC
-/// does.
+/// zero-order hold; `preview`: the preview variant); nothing for `lqr` and
+/// `replanning`, which read the model, sample time, torque limit and schedule from
+/// `config` as the ADRC does.
 pub fn configure(name: &str, config: &mut ExperimentConfig) -> Result<(), BaselineError> {
     let c = &mut config.controller;
     match name {
         "adrc" => (c.variant, c.discretisation) = (Variant::Paper, Discretisation::ForwardEuler),
         "adrc-zoh" => (c.variant, c.discretisation) = (Variant::Paper, Discretisation::ZeroOrderHold),
         "preview" => c.variant = Variant::Preview,
-        "lqr" => {}
+        "lqr" | "replanning" => {}
         other => return Err(BaselineError::Unknown(other.to_owned())),
     }
     Ok(())
@@ -77,7 +89,42 @@ pub fn link(name: &str, config: &ExperimentConfig) -> Result<Box<dyn ControllerL
             )?;
             Ok(Box::new(lqr))
         }
+        "replanning" => {
+            let c = &config.controller;
+            let limit = c.torque_limit.ok_or(BaselineError::NoTorqueLimit)?;
+            let controller = Replanning::new(
+                &c.model,
+                config.schedule(),
+                c.sample_time,
+                limit,
+                ReplanningTuning::default(),
+            )?;
+            Ok(Box::new(ReplanningLink(controller)))
+        }
         other => Err(BaselineError::Unknown(other.to_owned())),
+    }
+}
+
+/// The replanning controller behind the seam.
+#[derive(Debug, Clone)]
+pub struct ReplanningLink(pub Replanning);
+
+impl ControllerLink for ReplanningLink {
+    fn exchange(&mut self, k: u64, _t: f64, measurement: Measurement) -> Result<Sample, LinkError> {
+        check_sequence(k, self.0.sample_index(), "the replanning controller")?;
+        Ok(self.0.step(measurement)?)
+    }
+
+    fn report(&self) -> Vec<(String, String)> {
+        vec![
+            (
+                "joint-2 Coulomb estimate".to_owned(),
+                self.0
+                    .coulomb_estimate()
+                    .map_or("none yet".to_owned(), |c| format!("{c:.5} N·m")),
+            ),
+            ("replans".to_owned(), self.0.replans().to_string()),
+        ]
     }
 }
 

@@ -453,7 +453,8 @@ pub fn family_score(records: &[&RunRecord], family: &str) -> f64 {
 /// The command-line options of `pendubot robustness`.
 #[derive(Debug, clap::Args)]
 pub struct RobustnessArgs {
-    /// A controller to benchmark (repeatable): adrc, adrc-zoh, lqr, preview; default all.
+    /// A controller to benchmark (repeatable): adrc, adrc-zoh, lqr, preview, replanning;
+    /// default all.
     #[arg(long = "controller", value_name = "NAME")]
     pub controllers: Vec<String>,
     /// Directory for runs.csv, scores.json and the figures.

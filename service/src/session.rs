@@ -608,6 +608,7 @@ pub fn step_error_status(e: &StepError) -> Status {
         | StepError::NonFiniteReference { .. } => Status::NonFiniteInput,
         StepError::NonFiniteAppliedTorque { .. } => Status::BadAppliedTorque,
         StepError::NonFiniteTorque
+        | StepError::NoPlan
         | StepError::NonFiniteOutput { .. }
         | StepError::NonFiniteState
         | StepError::StaleSample { .. }
@@ -968,6 +969,7 @@ mod tests {
                 Status::NonFiniteInput,
             ),
             (StepError::NonFiniteTorque, Status::ControllerFault),
+            (StepError::NoPlan, Status::ControllerFault),
             (
                 StepError::NonFiniteOutput { name: "tau1" },
                 Status::ControllerFault,

@@ -13,16 +13,24 @@
 //! - [`plan`]: the plan through stick and slip (FDDP) for a joint-2 Coulomb
 //!   friction the tracker is told, which [`PreviewLqr::along`] tracks;
 //! - [`probing`]: the variant itself: the probe, then the tracker for b̂, built in
-//!   pieces so that no sample waits for it.
+//!   pieces so that no sample waits for it;
+//! - [`guessed`]: the probe tracked on a guess of a stuck or a free joint 2;
+//! - [`replanning`]: the replanning controller for a joint-2 Coulomb friction it
+//!   is not told: the probe on a stuck guess, ĉ, the schedule's plan for it, and
+//!   replans after every slip.
 
+pub mod guessed;
 pub mod identify;
 pub mod plan;
 pub mod probing;
+pub mod replanning;
 pub mod tracker;
 
+pub use guessed::{GuessError, GuessedProbe};
 pub use identify::{CoulombEstimator, CoulombSums, Probe, ViscousEstimator, WindowSums};
 pub use plan::{Plan, PlanError, PlanSearch, PlanTuning, Planner};
 pub use probing::{PreviewState, ProbingPreview};
+pub use replanning::{Replanning, ReplanningError, ReplanningTuning};
 pub use tracker::{
     stable_inversion, Estimate, InversionJob, PreviewError, PreviewLqr, PreviewTuning, Reference, TrackerJob,
     TrackerSpec, Tracking,

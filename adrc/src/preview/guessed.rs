@@ -1,6 +1,7 @@
-//! The preview's probe of the flat output (`adrc::preview::Probe`) tracked on a
-//! guess of joint 2 (docs/FRICTION.md, "Which side to guess"), shared by the
-//! examples that run it: `probe_regimes` and `plan_recovery`.
+//! The preview's probe of the flat output ([`Probe`]) tracked on a guess of joint
+//! 2 (docs/FRICTION.md, "Which side to guess"): the first phase of the recovering
+//! variant ([`super::recovering`]), and of the examples `probe_regimes` and
+//! `plan_recovery`.
 //!
 //! - guessing a free joint (`c_guess` = 0): the preview variant's own probe tracker,
 //!   the frictionless inversion of the probe with `PreviewTuning::heavy`;
@@ -11,24 +12,38 @@
 //!   once the estimated δθ̇2 (the deviation of θ̇2 from the stuck plan's) exceeds
 //!   `slide` rad/s: the first sample past it is the free law's.
 
-// Each example uses part of this module.
-#![allow(dead_code)]
+use crate::model::{Friction, Pendubot, State};
+use crate::preview::{
+    stable_inversion, PlanError, Planner, PreviewError, PreviewLqr, PreviewTuning, Probe, TrackerSpec,
+    Tracking,
+};
+use crate::{Linearization, Measurement, PhysicalParams, Sample, StepError};
 
-use adrc::model::Friction;
-use adrc::preview::{stable_inversion, Planner, PreviewLqr, PreviewTuning, Probe, TrackerSpec, Tracking};
-use adrc::{Measurement, PhysicalParams, Sample};
+/// Why a [`GuessedProbe`] cannot be built.
+#[derive(Debug, thiserror::Error)]
+pub enum GuessError {
+    /// The probe's inversion or one of its trackers.
+    #[error(transparent)]
+    Preview(#[from] PreviewError),
+    /// The plan of the probe through stick and slip, for a stuck guess.
+    #[error("the plan of the probe: {0}")]
+    Plan(#[from] PlanError),
+    /// The controller's model has no flat output.
+    #[error(transparent)]
+    Model(#[from] crate::ModelError),
+}
 
 /// The probe tracked on a guess of joint 2, sample by sample (module docs).
-#[derive(Clone)]
+#[derive(Debug, Clone)]
 pub struct GuessedProbe {
     /// The free guess's law, which the stuck guess hands over to.
     free: PreviewLqr,
     /// The law tracking now, its estimate and its next sample.
-    pub tracking: Tracking,
+    tracking: Tracking,
     /// The δθ̇2 beyond which the stuck guess hands over (rad/s; 0: never).
     slide: f64,
     /// The sample at which the stuck guess handed over, if it did.
-    pub handed: Option<u64>,
+    handed: Option<u64>,
 }
 
 impl GuessedProbe {
@@ -42,7 +57,7 @@ impl GuessedProbe {
         coulomb_velocity: f64,
         ts: f64,
         limit: f64,
-    ) -> Self {
+    ) -> Result<Self, GuessError> {
         let probe = Probe::default();
         let schedule = probe.schedule(0.0);
         let horizon = probe.decision + 0.5;
@@ -50,8 +65,7 @@ impl GuessedProbe {
             coulomb_velocity,
             ..Friction::default()
         };
-        let inversion =
-            stable_inversion(params, smooth, &schedule, ts, horizon).expect("the probe's inversion");
+        let inversion = stable_inversion(params, smooth, &schedule, ts, horizon)?;
         let free = PreviewLqr::new(&TrackerSpec {
             model: params,
             friction: Friction::default(),
@@ -60,20 +74,15 @@ impl GuessedProbe {
             horizon,
             torque_limit: Some(limit),
             tuning: &PreviewTuning::heavy(),
-        })
-        .expect("the probe's tracker");
+        })?;
         let tracker = if c_guess > 0.0 {
             let guessed = Friction {
                 coulomb: [0.0, c_guess],
                 ..smooth
             };
-            let c_f1 = adrc::Linearization::new(params)
-                .expect("the linearisation")
-                .flat_theta1_coefficient();
-            let told = adrc::model::Pendubot::new(params, guessed);
-            let plan = Planner::new(&told, c_f1, ts, Some(limit))
-                .plan(&inversion)
-                .expect("a plan of the probe");
+            let c_f1 = Linearization::new(params)?.flat_theta1_coefficient();
+            let told = Pendubot::new(params, guessed);
+            let plan = Planner::new(&told, c_f1, ts, Some(limit)).plan(&inversion)?;
             let spec = TrackerSpec {
                 model: params,
                 friction: guessed,
@@ -83,20 +92,26 @@ impl GuessedProbe {
                 torque_limit: Some(limit),
                 tuning: &PreviewTuning::stuck(),
             };
-            PreviewLqr::along(&spec, plan).expect("the tracker along the plan")
+            PreviewLqr::along(&spec, plan)?
         } else {
             free.clone()
         };
-        Self {
+        Ok(Self {
             free,
             tracking: Tracking::new(tracker),
             slide,
             handed: None,
-        }
+        })
+    }
+
+    /// The sample at which the stuck guess handed over to the free guess's law,
+    /// if it has.
+    pub fn handed(&self) -> Option<u64> {
+        self.handed
     }
 
     /// The tracked law's reference state at the next sample.
-    fn reference_state(&self) -> adrc::model::State {
+    fn reference_state(&self) -> State {
         let r = self.tracking.tracker.reference();
         r.states[r.index(self.tracking.sample)]
     }
@@ -109,7 +124,7 @@ impl GuessedProbe {
     }
 
     /// The next sample from the measured angles, handing over first if due.
-    pub fn step(&mut self, m: Measurement) -> Sample {
+    pub fn step(&mut self, m: Measurement) -> Result<Sample, StepError> {
         let k = self.tracking.sample;
         if self.slide > 0.0 && self.handed.is_none() && self.tracking.estimate[3].abs() > self.slide {
             let estimate = self
@@ -122,7 +137,7 @@ impl GuessedProbe {
             };
             self.handed = Some(k);
         }
-        self.tracking.step(m).expect("a sample")
+        self.tracking.step(m)
     }
 
     /// The estimate of the next sample, absolute: [θ1, θ2, θ̇1, θ̇2, d1].
