@@ -1,11 +1,12 @@
 //! The replanning controller (`adrc::preview::replanning`) on the model with a
-//! joint-2 Coulomb friction it is not told, through the paper's experiment: 50 s,
+//! joint-2 Coulomb friction C and viscous friction B (N·m·s/rad, default 0) it is
+//! not told, through the paper's experiment: 50 s,
 //! exact angles, the pushes on link 2 at 22 s and 30 s, RK4 with 4 sub-steps a
 //! sample. It prints what the probe found, the replans, and the suite's e_f
 //! windows and final state, in the last line's form of `plan_recovery`.
 //!
 //! ```text
-//! cargo run --release -p adrc --example replanning -- [C]
+//! cargo run --release -p adrc --example replanning -- [C] [B]
 //! ```
 
 use std::f64::consts::FRAC_PI_2;
@@ -19,14 +20,15 @@ const LIMIT: f64 = 5.5;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let c: f64 = std::env::args().nth(1).map_or(Ok(0.0152), |s| s.parse())?;
+    let b: f64 = std::env::args().nth(2).map_or(Ok(0.0), |s| s.parse())?;
     let params = PhysicalParams::default();
     let schedule = Schedule::paper(&params.betas());
     let plant = Pendubot::new(
         &params,
         Friction {
             coulomb: [0.0, c],
+            viscous: [0.0, b],
             coulomb_velocity: 0.01,
-            ..Friction::default()
         },
     );
     let mut controller = Replanning::new(&params, schedule, TS, LIMIT, ReplanningTuning::default())?;
@@ -60,9 +62,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     println!(
-        "probe ended at {:.3} s, ĉ {:.5} N·m; {:.1} s of wall time",
+        "probe ended at {:.3} s, ĉ {:.5} N·m, b̂ {:.5} N·m·s/rad; {:.1} s of wall time",
         controller.probe_end().unwrap_or(0) as f64 * TS,
         controller.coulomb_estimate().unwrap_or(0.0),
+        controller.viscous_estimate().unwrap_or(0.0),
         began.elapsed().as_secs_f64()
     );
     println!(

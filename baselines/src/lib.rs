@@ -118,10 +118,25 @@ impl ControllerLink for ReplanningLink {
     fn report(&self) -> Vec<(String, String)> {
         vec![
             (
+                "joint-2 friction taken as".to_owned(),
+                match self.0.takes_coulomb() {
+                    None => "not yet decided",
+                    Some(true) => "Coulomb (plan through stick and slip, replans)",
+                    Some(false) => "viscous (preview tracker for b̂)",
+                }
+                .to_owned(),
+            ),
+            (
                 "joint-2 Coulomb estimate".to_owned(),
                 self.0
                     .coulomb_estimate()
                     .map_or("none yet".to_owned(), |c| format!("{c:.5} N·m")),
+            ),
+            (
+                "joint-2 viscous estimate".to_owned(),
+                self.0
+                    .viscous_estimate()
+                    .map_or("none yet".to_owned(), |b| format!("{b:.5} N·m·s/rad")),
             ),
             ("replans".to_owned(), self.0.replans().to_string()),
         ]

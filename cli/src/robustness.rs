@@ -255,6 +255,9 @@ pub struct Outcome {
     pub final_state: [f64; 4],
     /// Wall time of the run (s).
     pub wall_s: f64,
+    /// What the controller reported on itself after the run
+    /// (`ControllerLink::report`: the replanning controller's ĉ and replans).
+    pub report: Vec<(String, String)>,
 }
 
 /// Runs `config` with `controller` and judges it. e_f is computed from the true
@@ -337,6 +340,7 @@ where
     });
     o.samples = n;
     o.final_state = final_state;
+    o.report = link.report();
     o.rms_ef = if n > 0 {
         (sum_ef2 / n as f64).sqrt()
     } else {
@@ -766,6 +770,7 @@ pub fn outcome_json(o: &Outcome) -> Value {
         "max_abs_ef_last_5s": o.max_ef[2],
         "rms_ef": o.rms_ef,
         "max_abs_tau1": o.max_tau,
+        "controller_report": o.report.iter().map(|(k, v)| (k.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
     })
 }
 
@@ -915,6 +920,9 @@ fn reproduce(args: &RobustnessArgs, grid: &[Case], row: usize) -> anyhow::Result
             "  max |e_f| before 22 s {:.6}, from 22 s {:.6}, last 5 s {:.6} rad; max |tau1| {:.4} N·m",
             o.max_ef[0], o.max_ef[1], o.max_ef[2], o.max_tau
         );
+        for (name, value) in &o.report {
+            println!("  {name}: {value}");
+        }
         println!("  config: {}", toml_path.display());
         println!(
             "  the same run with its trace: pendubot run --config {}",

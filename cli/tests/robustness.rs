@@ -26,7 +26,7 @@ fn the_quick_suite_runs_every_family_for_every_controller() {
         "delay",
         "perturbation",
     ];
-    for c in ["adrc", "adrc-zoh", "lqr", "preview"] {
+    for c in ["adrc", "adrc-zoh", "lqr", "preview", "replanning"] {
         let s = &scores["controllers"][c];
         let mut sum = 0.0;
         for f in families {
@@ -81,6 +81,20 @@ fn the_quick_suite_runs_every_family_for_every_controller() {
         assert_eq!(verdict("preview", "viscous2", value), "true", "{value}");
     }
     assert_eq!(verdict("preview", "coulomb2", "0.076"), "false");
+    // The replanning controller tells the two frictions apart and passes both.
+    for (parameter, value) in [
+        ("viscous2", "0.012"),
+        ("viscous2", "0.024"),
+        ("coulomb2", "0.038"),
+        ("coulomb2", "0.076"),
+        ("coulomb1", "0.29"),
+    ] {
+        assert_eq!(
+            verdict("replanning", parameter, value),
+            "true",
+            "{parameter} {value}"
+        );
+    }
     assert_eq!(verdict("adrc", "viscous1", "0.09"), "true");
     assert_eq!(verdict("adrc", "m2", "1.25"), "true");
     assert_eq!(verdict("adrc", "m2", "0.75"), "true");

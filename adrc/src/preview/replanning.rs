@@ -1,25 +1,31 @@
-//! The replanning controller: the preview family for a joint-2 Coulomb friction
-//! it is not told (docs/FRICTION.md, "The replanning controller"). Positions only,
-//! 1 ms, the torque within the command limit.
+//! The replanning controller: the preview family for a joint-2 friction it is not
+//! told, viscous or Coulomb (docs/FRICTION.md, "The replanning controller").
+//! Positions only, 1 ms, the torque within the command limit.
 //!
 //! 1. **Probe** ([`GuessedProbe`]): from the upright rest it probes the flat
 //!    output on the guess of a stuck joint of friction [`ReplanningTuning::guess`],
 //!    handing over to the free guess's law once joint 2 slides
-//!    ([`ReplanningTuning::slide`]), and estimates c from the windows in which it
-//!    slid ([`CoulombEstimator`]). The probe ends [`ReplanningTuning::probe_cut`]
+//!    ([`ReplanningTuning::slide`]). The probe ends [`ReplanningTuning::probe_cut`]
 //!    after that handover, or at the takeover ([`Probe::takeover`]) if joint 2
-//!    never slid.
-//! 2. **The schedule's plan** for ĉ: FDDP through stick and slip
+//!    never slid. From the windows in which joint 2 slid, [`CoulombEstimator`]
+//!    tells a viscous b̂ from a Coulomb ĉ by least squares where the windows can
+//!    (two or more, slid at different speeds), and takes all of it as ĉ where
+//!    they cannot.
+//! 2. **Viscous or Coulomb.** Below [`ReplanningTuning::min_coulomb`] of ĉ the
+//!    friction is taken as viscous: the preview's tracker for b̂
+//!    ([`super::probing`]: the stable inversion of the schedule with b̂, its
+//!    weights from light to heavy with b̂), and nothing below. Otherwise:
+//! 3. **The schedule's plan** for ĉ: FDDP through stick and slip
 //!    ([`Planner::plan`]) from the frictionless stable inversion of the schedule,
 //!    on plan steps of [`ReplanningTuning::schedule_stride`] samples (the plan of
 //!    every sample if that rollout diverges), tracked by a time-varying LQR
 //!    ([`PreviewLqr::along`]) with a heavy weight on δθ̇2
 //!    ([`ReplanningTuning::q_rate2`]), which holds a stuck joint stuck.
-//! 3. **The estimate** of [θ1, θ2, θ̇1, θ̇2, d1, d2] is the told model itself
+//! 4. **The estimate** of [θ1, θ2, θ̇1, θ̇2, d1, d2] is the told model itself
 //!    (RK4), corrected by the steady-state Kalman gain of the frictionless final
 //!    rest: d1 is a torque on joint 1 (an ESO's extended state, cancelled in the
 //!    law), d2 one on joint 2 (a push), each a random walk.
-//! 4. **Recovery.** When the estimated θ̇2 leaves the tracked plan's by more than
+//! 5. **Recovery.** When the estimated θ̇2 leaves the tracked plan's by more than
 //!    [`ReplanningTuning::slip`], the frictionless LQR of the final rest catches
 //!    the Pendubot, and a replan is decided: FDDP back onto the schedule's plan
 //!    over [`ReplanningTuning::horizon`], with d̂2 held over it, from the state
@@ -31,16 +37,16 @@
 //!    the next. A receding horizon replans every [`ReplanningTuning::every`] until
 //!    the estimate is back within [`SETTLED`] of the schedule's plan, whose
 //!    tracker then takes over again.
-//! 5. **A fixed handover.** A replan decided at sample k takes over at
+//! 6. **A fixed handover.** A replan decided at sample k takes over at
 //!    k + [`ReplanningTuning::latency`], and so does the news of a refusal; no
 //!    replan is decided while one is pending. A planner beside the loop has that
 //!    long to deliver, and every torque is the same whether it took all of it or
 //!    none: the result is a function of the inputs alone.
 //!
-//! Every plan is computed in the sample that decides it (the schedule's plan at
-//! the end of the probe: tenths of a second to a second; a replan 10–80 ms): in
-//! lockstep the results are exact, and a rig in wall-clock time would wait
-//! there. The plans use [`Trigonometry::SumIdentities`]; the estimate and its
+//! The estimate (4) drives the viscous path too. Every plan is computed in the
+//! sample that decides it (the schedule's plan at the end of the probe: tenths of
+//! a second to a second; a replan 10–80 ms): in lockstep the results are exact,
+//! and a rig in wall-clock time would wait there. The plans use [`Trigonometry::SumIdentities`]; the estimate and its
 //! prediction keep the exact trigonometry.
 
 use std::f64::consts::FRAC_PI_2;
@@ -50,7 +56,7 @@ use nalgebra::{DMatrix, DVector, Matrix1x4, Matrix4, SMatrix, Vector4};
 use super::guessed::{GuessError, GuessedProbe};
 use super::identify::{CoulombEstimator, CoulombSums, Probe};
 use super::plan::{Plan, PlanError, PlanSearch, PlanTuning, Planner};
-use super::probing::ProbingPreview;
+use super::probing::{ProbingPreview, HEAVY_FROM, LARGEST_ESTIMATE, NEGLIGIBLE};
 use super::tracker::{
     hold, stable_inversion, state_weight, PreviewError, PreviewLqr, PreviewTuning, Reference, TrackerSpec,
 };
@@ -97,6 +103,13 @@ pub struct ReplanningTuning {
     pub latency: f64,
     /// The process noise of the push estimate d2 (a random walk).
     pub q_push: f64,
+    /// Below this ĉ (N·m), told apart from a viscous b̂ where the probe's windows
+    /// can, the friction is taken as viscous: the preview's tracker for b̂, and no
+    /// recovery.
+    /// 0.002 N·m: above what the probe reads of a frictionless joint 2 (10⁻⁸ with
+    /// exact angles), and below the 0.0038 N·m that the preview's tracker already
+    /// loses.
+    pub min_coulomb: f64,
 }
 
 impl Default for ReplanningTuning {
@@ -124,6 +137,7 @@ impl Default for ReplanningTuning {
             max_defect: 1e-2,
             latency: 0.02,
             q_push: 1e-3,
+            min_coulomb: 0.002,
         }
     }
 }
@@ -175,6 +189,16 @@ struct Probing {
     sums: CoulombSums,
 }
 
+impl Probing {
+    /// (b̂, ĉ): viscous and Coulomb friction told apart by the same windows, where
+    /// they can be; else all of it taken as Coulomb friction (0 without a window).
+    fn friction_estimate(&self) -> (f64, f64) {
+        self.estimator
+            .estimate_with_viscous(&self.sums)
+            .unwrap_or_else(|| (0.0, self.estimator.estimate(&self.sums).unwrap_or(0.0)))
+    }
+}
+
 /// A recovery: the sample it began at, and the plan it follows (`None`: the
 /// catch law holds).
 type Recovery = (u64, Option<Reference>);
@@ -186,8 +210,12 @@ struct Following {
     told: Pendubot,
     /// The same with the sum identities: the plans'.
     planned_on: Pendubot,
-    /// ĉ (N·m).
+    /// ĉ (N·m): 0 unless it recovers.
     c_hat: f64,
+    /// b̂ (N·m·s/rad): 0 if it recovers.
+    b_hat: f64,
+    /// Whether a slip starts a recovery: ĉ reached [`ReplanningTuning::min_coulomb`].
+    recovers: bool,
     /// The law tracking now, and the sample its reference starts at.
     tracker: PreviewLqr,
     origin: u64,
@@ -301,6 +329,24 @@ impl Replanning {
         self.probe_end
     }
 
+    /// The estimate of the joint-2 viscous friction (N·m·s/rad), once the probe
+    /// has ended (0 when the friction is taken as Coulomb friction).
+    pub fn viscous_estimate(&self) -> Option<f64> {
+        match &self.phase {
+            Phase::Probing(_) => None,
+            Phase::Following(f) => Some(f.b_hat),
+        }
+    }
+
+    /// Whether the friction was taken as Coulomb friction (the plan through stick
+    /// and slip, and its recoveries) rather than viscous, once the probe has ended.
+    pub fn takes_coulomb(&self) -> Option<bool> {
+        match &self.phase {
+            Phase::Probing(_) => None,
+            Phase::Following(f) => Some(f.recovers),
+        }
+    }
+
     /// The replans decided so far, taken or refused.
     pub fn replans(&self) -> u64 {
         match &self.phase {
@@ -370,53 +416,73 @@ impl Replanning {
         }
     }
 
-    /// The end of the probe: ĉ, the schedule's plan for it and its tracker, the
-    /// catch law and the estimator.
+    /// The end of the probe: (b̂, ĉ), and for a Coulomb friction the schedule's
+    /// plan for ĉ and its tracker, else the preview tracker for b̂; the catch law
+    /// and the estimator.
     fn following(&self, p: &Probing) -> Result<Following, ReplanningError> {
         let (ts, limit, c_f1) = (self.sample_time, self.torque_limit, self.c_f1);
-        let c_hat = p.estimator.estimate(&p.sums).unwrap_or(0.0).max(0.0);
+        let c_alone = p.estimator.estimate(&p.sums).unwrap_or(0.0).max(0.0);
+        let (b_joint, c_joint) = p.friction_estimate();
+        let coulomb = c_joint >= self.tuning.min_coulomb;
         let smooth = Friction {
             coulomb_velocity: COULOMB_VELOCITY,
             ..Friction::default()
         };
-        let friction = Friction {
-            coulomb: [0.0, c_hat],
-            ..smooth
+        let frictionless = Pendubot::new(&self.params, smooth);
+        let spec = |friction, tuning| TrackerSpec {
+            model: &self.params,
+            friction,
+            schedule: &self.schedule,
+            sample_time: ts,
+            horizon: self.horizon,
+            torque_limit: Some(limit),
+            tuning,
+        };
+        let tuning = PreviewTuning::default();
+        let (c_hat, b_hat, friction, tracker) = if coulomb {
+            // ĉ alone, the plan through stick and slip for it, and its tracker.
+            let friction = Friction {
+                coulomb: [0.0, c_alone],
+                ..smooth
+            };
+            let told = Pendubot::new(&self.params, friction);
+            let planned_on = told.with_trigonometry(Trigonometry::SumIdentities);
+            let mut planner = Planner::new(&planned_on, c_f1, ts, Some(limit));
+            planner.tuning.stride = self.tuning.schedule_stride;
+            planner.tuning.tolerance = self.tuning.schedule_tolerance;
+            // A plan of coarse steps whose rollout diverges: the plan of every sample.
+            let plan = match planner.plan(&self.inversion) {
+                Ok(plan) => plan,
+                Err(_) => {
+                    planner.tuning.stride = 1;
+                    planner.plan(&self.inversion)?
+                }
+            };
+            let mut tracker_tuning = tuning;
+            tracker_tuning.q[3] = self.tuning.q_rate2;
+            let tracker = PreviewLqr::along(&spec(friction, &tracker_tuning), plan)?;
+            (c_alone, 0.0, friction, tracker)
+        } else {
+            // The preview's tracker for b̂ (`super::probing`): the stable inversion
+            // with b̂, its weights from light to heavy with b̂.
+            let b = b_joint.clamp(0.0, LARGEST_ESTIMATE);
+            let b = if b < NEGLIGIBLE { 0.0 } else { b };
+            let friction = Friction {
+                viscous: [0.0, b],
+                ..smooth
+            };
+            let s = (b / HEAVY_FROM).min(1.0).powi(2);
+            let weights = PreviewTuning::light().towards(&PreviewTuning::heavy(), s);
+            let tracker = PreviewLqr::new(&spec(friction, &weights))?;
+            (0.0, b, friction, tracker)
         };
         let told = Pendubot::new(&self.params, friction);
-        let frictionless = Pendubot::new(&self.params, smooth);
         let planned_on = told.with_trigonometry(Trigonometry::SumIdentities);
-        let mut planner = Planner::new(&planned_on, c_f1, ts, Some(limit));
-        planner.tuning.stride = self.tuning.schedule_stride;
-        planner.tuning.tolerance = self.tuning.schedule_tolerance;
-        // A plan of coarse steps whose rollout diverges: the plan of every sample.
-        let plan = match planner.plan(&self.inversion) {
-            Ok(plan) => plan,
-            Err(_) => {
-                planner.tuning.stride = 1;
-                planner.plan(&self.inversion)?
-            }
-        };
-        let r = &plan.reference;
+        let r = tracker.reference();
         let (rest, rest_tau) = (
-            *r.states.last().expect("a plan"),
-            *r.torques.last().expect("a plan"),
+            *r.states.last().expect("a reference"),
+            *r.torques.last().expect("a reference"),
         );
-        let tuning = PreviewTuning::default();
-        let mut tracker_tuning = tuning;
-        tracker_tuning.q[3] = self.tuning.q_rate2;
-        let tracker = PreviewLqr::along(
-            &TrackerSpec {
-                model: &self.params,
-                friction,
-                schedule: &self.schedule,
-                sample_time: ts,
-                horizon: self.horizon,
-                torque_limit: Some(limit),
-                tuning: &tracker_tuning,
-            },
-            plan,
-        )?;
         // The catch law and the estimator's gain, from the frictionless rest.
         let (phi, psi) = {
             let (a, b) = frictionless.jacobian(&rest, rest_tau);
@@ -466,6 +532,8 @@ impl Replanning {
             told,
             planned_on,
             c_hat,
+            b_hat,
+            recovers: coulomb,
             schedule_tracker: tracker.clone(),
             tracker,
             origin: 0,
@@ -516,7 +584,7 @@ impl Following {
         let mut tau = tracked_torque(&self.tracker, k - self.origin, &self.estimate, d1)?;
         let reference = self.tracker.reference();
         let rate2_off = self.estimate[3] - reference.states[reference.index(k - self.origin)][3];
-        if self.recovery.is_none() && rate2_off.abs() > tuning.slip {
+        if self.recovery.is_none() && rate2_off.abs() > tuning.slip && self.recovers {
             self.recovery = Some((k, None));
         }
         let every = (tuning.every / ts).round() as u64;
@@ -720,4 +788,80 @@ fn tracked_torque(tracker: &PreviewLqr, kk: u64, x: &[f64], d1: f64) -> Result<f
     tracker
         .prepare(kk, &[dx[0], dx[1], dx[2], dx[3], d1], at)
         .map(|(sample, _)| sample.tau1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::preview::paper;
+
+    /// The controller on the model with joint-2 friction `friction`, exact angles,
+    /// until its probe has ended.
+    fn probed(friction: Friction) -> Replanning {
+        let (params, schedule) = paper();
+        let plant = Pendubot::new(&params, friction);
+        let mut controller =
+            Replanning::new(&params, schedule, 1e-3, 5.5, ReplanningTuning::default()).unwrap();
+        let mut x = [FRAC_PI_2, 0.0, 0.0, 0.0];
+        while controller.probe_end().is_none() {
+            let sample = controller
+                .step(Measurement {
+                    theta1: x[0],
+                    theta2: x[1],
+                })
+                .unwrap();
+            rk4(&plant, &mut x, sample.tau1, 0.0, 1e-3, 4);
+        }
+        controller
+    }
+
+    #[test]
+    fn the_probe_tells_viscous_from_coulomb_friction() {
+        let smooth = Friction {
+            coulomb_velocity: COULOMB_VELOCITY,
+            ..Friction::default()
+        };
+        let coulomb = probed(Friction {
+            coulomb: [0.0, 0.0076],
+            ..smooth
+        });
+        assert!((coulomb.coulomb_estimate().unwrap() - 0.0076).abs() < 1e-5);
+        assert_eq!(coulomb.viscous_estimate(), Some(0.0));
+        let viscous = probed(Friction {
+            viscous: [0.0, 0.012],
+            ..smooth
+        });
+        assert_eq!(viscous.coulomb_estimate(), Some(0.0));
+        assert!((viscous.viscous_estimate().unwrap() - 0.012).abs() < 1e-5);
+        // Joint 2 never slides at 0.0304 N·m in the probe: one window, all of it ĉ,
+        // at the takeover.
+        let stuck = probed(Friction {
+            coulomb: [0.0, 0.0304],
+            ..smooth
+        });
+        assert_eq!(stuck.probe_end(), Some(3200));
+        assert!((stuck.coulomb_estimate().unwrap() - 0.0304).abs() < 1e-5);
+    }
+
+    #[test]
+    fn a_measurement_that_is_not_finite_is_refused_and_changes_nothing() {
+        let (params, schedule) = paper();
+        let mut controller =
+            Replanning::new(&params, schedule, 1e-3, 5.5, ReplanningTuning::default()).unwrap();
+        let at_rest = Measurement {
+            theta1: FRAC_PI_2,
+            theta2: 0.0,
+        };
+        let first = controller.clone().step(at_rest).unwrap();
+        let nan = Measurement {
+            theta1: f64::NAN,
+            theta2: 0.0,
+        };
+        assert!(matches!(
+            controller.step(nan),
+            Err(StepError::NonFiniteMeasurement { name: "theta1", .. })
+        ));
+        assert_eq!(controller.sample_index(), 0);
+        assert_eq!(controller.step(at_rest).unwrap(), first);
+    }
 }
