@@ -1,7 +1,7 @@
 //! The preview's probe of the flat output ([`Probe`]) tracked on a guess of joint
-//! 2 (docs/FRICTION.md, "Which side to guess"): the first phase of the recovering
-//! variant ([`super::recovering`]), and of the examples `probe_regimes` and
-//! `plan_recovery`.
+//! 2 (docs/FRICTION.md, "Which side to guess"): the first phase of the
+//! replanning controller ([`super::replanning`]), and of the examples
+//! `probe_regimes` and `plan_recovery`.
 //!
 //! - guessing a free joint (`c_guess` = 0): the preview variant's own probe tracker,
 //!   the frictionless inversion of the probe with `PreviewTuning::heavy`;
