@@ -1,12 +1,13 @@
 //! The replanning controller (`adrc::preview::replanning`) on the model with a
 //! joint-2 Coulomb friction C and viscous friction B (N·m·s/rad, default 0) it is
-//! not told, through the paper's experiment: 50 s,
+//! not told, and with the plant's β_BETA scaled by SCALE, through the paper's
+//! experiment: 50 s,
 //! exact angles, the pushes on link 2 at 22 s and 30 s, RK4 with 4 sub-steps a
 //! sample. It prints what the probe found, the replans, and the suite's e_f
 //! windows and final state, in the last line's form of `plan_recovery`.
 //!
 //! ```text
-//! cargo run --release -p adrc --example replanning -- [C] [B]
+//! cargo run --release -p adrc --example replanning -- [C] [B] [BETA SCALE]
 //! ```
 
 use std::f64::consts::FRAC_PI_2;
@@ -23,8 +24,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let b: f64 = std::env::args().nth(2).map_or(Ok(0.0), |s| s.parse())?;
     let params = PhysicalParams::default();
     let schedule = Schedule::paper(&params.betas());
-    let plant = Pendubot::new(
-        &params,
+    // A β of the plant scaled: BETA (1–5) and SCALE.
+    let beta: usize = std::env::args().nth(3).map_or(Ok(0), |s| s.parse())?;
+    let scale: f64 = std::env::args().nth(4).map_or(Ok(1.0), |s| s.parse())?;
+    let mut betas = params.betas();
+    match beta {
+        1 => betas.b1 *= scale,
+        2 => betas.b2 *= scale,
+        3 => betas.b3 *= scale,
+        4 => betas.b4 *= scale,
+        5 => betas.b5 *= scale,
+        _ => {}
+    }
+    let plant = Pendubot::from_betas(
+        betas,
+        params.g,
         Friction {
             coulomb: [0.0, c],
             viscous: [0.0, b],

@@ -40,7 +40,10 @@
 //!
 //! and ĉ = Σ n_w e_w / Σ e_w². With a viscous term too, n_w = b d_w + c e_w with
 //! d_w = ∫ φ θ̇2, and [`CoulombEstimator::estimate_with_viscous`] solves the 2 × 2
-//! least squares for (b̂, ĉ), from windows that slide at different speeds. A long
+//! least squares for (b̂, ĉ), from windows that slide at different speeds.
+//! [`CoulombEstimator::estimate_with_model_error`] adds the model's error δβ2 of
+//! link 2's inertia as a third unknown (n_w is linear in β2, through
+//! a_w = ∫ φ̇ (θ̇1 + θ̇2)), so that a wrong β2 or β3 is not read as friction. A long
 //! window across a stick (the viscous estimator's)
 //! takes the stuck joint's creep for friction: with the stuck probe of
 //! docs/FRICTION.md it read c 9–26 % low. φ is sin⁴, not sin², so that φ̈ too vanishes
@@ -49,6 +52,8 @@
 //! encoder angles, not for noisy ones.
 
 use std::f64::consts::{FRAC_PI_2, PI};
+
+use nalgebra::{Matrix3, Vector3};
 
 use crate::{Betas, Schedule, Segment};
 
@@ -200,9 +205,19 @@ pub struct CoulombSums {
     nd: f64,
     de: f64,
     dd: f64,
+    /// The normal equations of n_w on [e_w, d_w, a_w], the friction's two
+    /// regressors and β2's (`estimate_with_model_error`): Σ r rᵀ (upper triangle,
+    /// row by row) and Σ n_w r.
+    normal: [f64; MODEL_ERROR_TERMS],
+    rhs: [f64; MODEL_ERROR_REGRESSORS],
     /// Windows taken.
     windows: u32,
 }
+
+/// The regressors of [`CoulombEstimator::estimate_with_model_error`].
+const MODEL_ERROR_REGRESSORS: usize = 3;
+/// The entries of the upper triangle of their normal matrix.
+const MODEL_ERROR_TERMS: usize = MODEL_ERROR_REGRESSORS * (MODEL_ERROR_REGRESSORS + 1) / 2;
 
 impl Default for CoulombSums {
     fn default() -> Self {
@@ -214,6 +229,8 @@ impl Default for CoulombSums {
             nd: 0.0,
             de: 0.0,
             dd: 0.0,
+            normal: [0.0; MODEL_ERROR_TERMS],
+            rhs: [0.0; MODEL_ERROR_REGRESSORS],
             windows: 0,
         }
     }
@@ -277,6 +294,8 @@ impl CoulombEstimator {
         let Betas { b2, b3, .. } = self.betas;
         let omega = PI / (COULOMB_WINDOW as f64 * h);
         let (mut n, mut e, mut d) = (0.0, 0.0, 0.0);
+        // a_w = ∂n_w/∂β2: n_w is linear in β2.
+        let mut a = 0.0;
         for (i, &[w1, w2]) in rates.iter().enumerate() {
             let (sin, cos) = (omega * i as f64 * h).sin_cos();
             let phi = sin.powi(4);
@@ -288,6 +307,16 @@ impl CoulombEstimator {
             n += (dphi * p2 + phi * dl_dtheta2) * h;
             e += phi * (w2 / self.velocity).tanh() * h;
             d += phi * w2 * h;
+            a += dphi * (w1 + w2) * h;
+        }
+        let r = [e, d, a];
+        let mut at = 0;
+        for i in 0..MODEL_ERROR_REGRESSORS {
+            for j in i..MODEL_ERROR_REGRESSORS {
+                sums.normal[at] += r[i] * r[j];
+                at += 1;
+            }
+            sums.rhs[i] += n * r[i];
         }
         sums.ne += n * e;
         sums.ee += e * e;
@@ -320,6 +349,39 @@ impl CoulombEstimator {
     }
 }
 
+impl CoulombEstimator {
+    /// (b̂, ĉ) as [`Self::estimate_with_viscous`], with an error δβ2 of the model's
+    /// β2 (link 2's inertia about its joint) as a third unknown. n_w is linear in
+    /// β2, with the regressor a_w = ∫ φ̇ (θ̇1 + θ̇2), so the windows' least squares
+    /// n_w = c e_w + b d_w − δβ2 a_w is not led to read an error of joint 2's
+    /// inertia as friction. Near upright β3 enters n_w through nearly the same
+    /// regressor (β3 cos θ2 θ̇1), and its error is taken up too. None with fewer
+    /// than three windows, or while the normal matrix is singular.
+    pub fn estimate_with_model_error(&self, sums: &CoulombSums) -> Option<(f64, f64)> {
+        if sums.windows < MODEL_ERROR_REGRESSORS as u32 {
+            return None;
+        }
+        let mut m = Matrix3::zeros();
+        let mut at = 0;
+        for i in 0..MODEL_ERROR_REGRESSORS {
+            for j in i..MODEL_ERROR_REGRESSORS {
+                m[(i, j)] = sums.normal[at];
+                m[(j, i)] = sums.normal[at];
+                at += 1;
+            }
+        }
+        // Scaled to a unit diagonal: the regressors differ by orders of magnitude.
+        let scale = Vector3::from_fn(|i, _| m[(i, i)].sqrt());
+        if !scale.iter().all(|s| *s > 0.0) {
+            return None;
+        }
+        let scaled = Matrix3::from_fn(|i, j| m[(i, j)] / (scale[i] * scale[j]));
+        let rhs = Vector3::from_fn(|i, _| sums.rhs[i] / scale[i]);
+        let x = scaled.cholesky()?.solve(&rhs);
+        Some((x[1] / scale[1], x[0] / scale[0]))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -329,13 +391,20 @@ mod tests {
     /// Coulomb friction `c`, driven from the upright rest by
     /// τ1 = `amplitude` sin(2π t / 0.4 s) over 0.8 s.
     fn driven(b: f64, c: f64, amplitude: f64) -> (CoulombEstimator, CoulombSums) {
+        driven_with(b, c, amplitude, 1.0)
+    }
+
+    /// [`driven`] on a plant whose β2 is the model's times `b2_scale`.
+    fn driven_with(b: f64, c: f64, amplitude: f64, b2_scale: f64) -> (CoulombEstimator, CoulombSums) {
         let params = crate::PhysicalParams::default();
         let friction = Friction {
             viscous: [0.0, b],
             coulomb: [0.0, c],
             coulomb_velocity: 0.01,
         };
-        let plant = Pendubot::new(&params, friction);
+        let mut betas = params.betas();
+        betas.b2 *= b2_scale;
+        let plant = Pendubot::from_betas(betas, params.g, friction);
         let (mut x, tau_rest) = plant.upright_rest(0.0);
         let estimator = CoulombEstimator::new(params.betas(), params.g, 1e-3, 0.01);
         let mut sums = CoulombSums::default();
@@ -351,6 +420,28 @@ mod tests {
     fn estimate(c: f64, amplitude: f64) -> (Option<f64>, u32) {
         let (estimator, sums) = driven(0.0, c, amplitude);
         (estimator.estimate(&sums), sums.windows())
+    }
+
+    #[test]
+    fn an_error_of_beta2_is_not_read_as_friction() {
+        // A frictionless joint 2 of β2 × 0.8: the two-regressor least squares reads
+        // the inertia's error as viscous friction, the three-regressor one does not.
+        let (estimator, sums) = driven_with(0.0, 0.0, 1.5, 0.8);
+        let (b_two, _) = estimator.estimate_with_viscous(&sums).unwrap();
+        let (b_hat, c_hat) = estimator.estimate_with_model_error(&sums).unwrap();
+        assert!(b_two.abs() > 0.001, "b̂ of two regressors {b_two}");
+        assert!(
+            b_hat.abs() < 0.1 * b_two.abs(),
+            "b̂ {b_hat}, two regressors {b_two}"
+        );
+        assert!(c_hat.abs() < 2e-4, "ĉ {c_hat}");
+        // And the frictions themselves still come out, with the model exact.
+        for (b, c) in [(0.012, 0.0304), (0.024, 0.0038)] {
+            let (estimator, sums) = driven(b, c, 1.5);
+            let (b_hat, c_hat) = estimator.estimate_with_model_error(&sums).unwrap();
+            assert!((b_hat - b).abs() < 0.01 * b, "b = {b}, c = {c}: b̂ = {b_hat}");
+            assert!((c_hat - c).abs() < 0.01 * c, "b = {b}, c = {c}: ĉ = {c_hat}");
+        }
     }
 
     #[test]

@@ -8,9 +8,11 @@
 //!    ([`ReplanningTuning::slide`]). The probe ends [`ReplanningTuning::probe_cut`]
 //!    after that handover, or at the takeover ([`Probe::takeover`]) if joint 2
 //!    never slid. From the windows in which joint 2 slid, [`CoulombEstimator`]
-//!    tells a viscous b̂ from a Coulomb ĉ by least squares where the windows can
-//!    (two or more, slid at different speeds), and takes all of it as ĉ where
-//!    they cannot.
+//!    tells a viscous b̂ from a Coulomb ĉ by least squares where the windows can,
+//!    with an error of the model's β2 as a third unknown
+//!    ([`CoulombEstimator::estimate_with_model_error`]; without it from two
+//!    windows, [`CoulombEstimator::estimate_with_viscous`]), and takes all of it
+//!    as ĉ where they cannot (one window).
 //! 2. **Viscous or Coulomb.** Below [`ReplanningTuning::min_coulomb`] of ĉ the
 //!    friction is taken as viscous: the preview's tracker for b̂
 //!    ([`super::probing`]: the stable inversion of the schedule with b̂, its
@@ -190,12 +192,14 @@ struct Probing {
 }
 
 impl Probing {
-    /// (b̂, ĉ): viscous and Coulomb friction told apart by the same windows, where
-    /// they can be; else all of it taken as Coulomb friction (0 without a window).
+    /// (b̂, ĉ): viscous and Coulomb friction told apart by the same windows, with
+    /// an error of β2 as a third unknown from three windows, without it from two;
+    /// else all of it taken as Coulomb friction (0 without a window).
     fn friction_estimate(&self) -> (f64, f64) {
-        self.estimator
-            .estimate_with_viscous(&self.sums)
-            .unwrap_or_else(|| (0.0, self.estimator.estimate(&self.sums).unwrap_or(0.0)))
+        let e = &self.estimator;
+        e.estimate_with_model_error(&self.sums)
+            .or_else(|| e.estimate_with_viscous(&self.sums))
+            .unwrap_or_else(|| (0.0, e.estimate(&self.sums).unwrap_or(0.0)))
     }
 }
 
