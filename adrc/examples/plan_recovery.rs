@@ -107,14 +107,13 @@
 use std::f64::consts::FRAC_PI_2;
 
 use adrc::model::{rk4, Friction, Pendubot, State, Trigonometry};
-use adrc::preview::tracker::{hold, state_weight};
+use adrc::preview::replanning::{screened, tracked_torque, RestGains};
 use adrc::preview::GuessedProbe;
 use adrc::preview::{
     stable_inversion, CoulombEstimator, CoulombSums, PlanTuning, Planner, PreviewLqr, PreviewTuning,
     Reference, TrackerSpec,
 };
-use adrc::riccati::{dare, kalman_gain};
-use nalgebra::{DMatrix, DVector, Matrix4, Vector4};
+use nalgebra::Vector4;
 
 const TS: f64 = 1e-3;
 const LIMIT: f64 = 5.5;
@@ -247,52 +246,15 @@ fn main() {
     let schedule_ref = schedule_tracker.reference();
     let mut origin = 0u64;
 
-    // The catch law and the estimator's gain, from the frictionless rest.
-    let (phi, psi) = {
-        let (a, b) = frictionless.jacobian(&rest, rest_tau);
-        hold(&a, &b, TS)
-    };
-    let q = state_weight(tuning.q, tuning.q_flat, c_f1);
-    let catch_gain = {
-        let to_d = |m: &Matrix4<f64>| DMatrix::from_fn(4, 4, |i, j| m[(i, j)]);
-        let p = dare(
-            &to_d(&phi),
-            &DMatrix::from_fn(4, 1, |i, _| psi[i]),
-            &to_d(&q),
-            &DMatrix::from_element(1, 1, tuning.r),
-        )
-        .unwrap();
-        let p = Matrix4::from_fn(|i, j| p[(i, j)]);
-        psi.transpose() * p * phi / (tuning.r + (psi.transpose() * p * psi)[0])
-    };
+    // The catch law and the estimator's gain on [x; d1; d2] (d2 a torque on joint
+    // 2, a push, each a random walk; with Q_PUSH = 0 the estimate of d2 stays 0),
+    // from the frictionless rest: the replanning controller's.
+    let RestGains {
+        catch: catch_gain,
+        estimator: estimator_gain,
+    } = RestGains::new(&frictionless, &rest, rest_tau, q_push, c_f1, TS).unwrap();
     let catch_law =
         |x: &[f64], d1: f64| (rest_tau - (catch_gain * deviation(x, &rest))[0] - d1).clamp(-LIMIT, LIMIT);
-    // The estimator on [x; d1; d2], d2 a torque on joint 2 (a push), each a random
-    // walk; with Q_PUSH = 0 the estimate of d2 stays 0.
-    let psi2 = {
-        let (mut pushed, mut still) = (rest, rest);
-        rk4(&frictionless, &mut pushed, rest_tau, 1.0, TS, 2);
-        rk4(&frictionless, &mut still, rest_tau, 0.0, TS, 2);
-        deviation(&pushed, &still)
-    };
-    let estimator_gain = {
-        let a = DMatrix::from_fn(6, 6, |i, j| match (i < 4, j) {
-            (true, 0..=3) => phi[(i, j)],
-            (true, 4) => psi[i],
-            (true, _) => psi2[i],
-            (false, _) => f64::from(u8::from(i == j)),
-        });
-        let c = DMatrix::from_fn(2, 6, |i, j| f64::from(u8::from(i == j)));
-        let qo = DMatrix::from_diagonal(&DVector::from_vec(vec![
-            0.0,
-            0.0,
-            tuning.qo_rate,
-            tuning.qo_rate,
-            tuning.qo_torque,
-            q_push,
-        ]));
-        kalman_gain(&a, &c, &qo, &(DMatrix::identity(2, 2) * tuning.ro_angle)).unwrap()
-    };
 
     let mut x = guess.states[0];
     let mut estimate = [x[0], x[1], 0.0, 0.0, 0.0, 0.0];
@@ -416,29 +378,7 @@ fn main() {
                 let planned = if screening {
                     // Every start a few iterations, then the best merit to the end;
                     // the next best if its rollout is not finite.
-                    let mut searches: Vec<_> = starts
-                        .iter()
-                        .filter_map(|first| planner.search_from(&target, first).ok())
-                        .collect();
-                    for search in &mut searches {
-                        for _ in 0..screen_iterations {
-                            if !search.iterate() {
-                                break;
-                            }
-                        }
-                    }
-                    searches.sort_by(|a, b| a.merit().total_cmp(&b.merit()));
-                    let mut planned = None;
-                    for mut search in searches {
-                        while search.iterate() {}
-                        let plan = search.finish();
-                        let finite = plan.is_ok();
-                        planned = Some(plan);
-                        if finite {
-                            break;
-                        }
-                    }
-                    planned.unwrap_or_else(|| planner.plan_from(&target, starts[0]))
+                    screened(&planner, &target, &starts, screen_iterations)
                 } else if both_starts {
                     // Every start, and the cheapest plan.
                     starts
@@ -617,21 +557,6 @@ enum Handover {
     /// A replan refused or failed, with `PLANNER_BUSY`: the planner was busy until
     /// then, and with `CATCH_ON_REFUSAL` the catch law takes over.
     Refused,
-}
-
-/// The torque of `tracker` at its sample `kk` for the absolute estimate `x`
-/// ([θ1, θ2, θ̇1, θ̇2, …]) and the joint-1 disturbance `d1`. The estimate is taken as
-/// the tracker's corrected estimate: no innovation is left.
-fn tracked_torque(tracker: &PreviewLqr, kk: u64, x: &[f64], d1: f64) -> Result<f64, adrc::StepError> {
-    let reference = tracker.reference();
-    let dx = deviation(x, &reference.states[reference.index(kk)]);
-    let at = adrc::Measurement {
-        theta1: x[0],
-        theta2: x[1],
-    };
-    tracker
-        .prepare(kk, &[dx[0], dx[1], dx[2], dx[3], d1], at)
-        .map(|(sample, _)| sample.tau1)
 }
 
 /// What the probe leaves at the takeover (`PROBE` > 0).

@@ -30,7 +30,7 @@ pub use guessed::{GuessError, GuessedProbe};
 pub use identify::{CoulombEstimator, CoulombSums, Probe, ViscousEstimator, WindowSums};
 pub use plan::{Plan, PlanError, PlanSearch, PlanTuning, Planner};
 pub use probing::{PreviewState, ProbingPreview};
-pub use replanning::{Replanning, ReplanningError, ReplanningTuning};
+pub use replanning::{Replanning, ReplanningError, ReplanningTuning, RestGains};
 pub use tracker::{
     stable_inversion, Estimate, InversionJob, PreviewError, PreviewLqr, PreviewTuning, Reference, TrackerJob,
     TrackerSpec, Tracking,

@@ -487,7 +487,57 @@ impl Replanning {
             *r.states.last().expect("a reference"),
             *r.torques.last().expect("a reference"),
         );
-        // The catch law and the estimator's gain, from the frictionless rest.
+        let RestGains {
+            catch: catch_gain,
+            estimator: estimator_gain,
+        } = RestGains::new(&frictionless, &rest, rest_tau, self.tuning.q_push, c_f1, ts)?;
+        let e = p.probe.absolute_estimate();
+        Ok(Following {
+            told,
+            planned_on,
+            c_hat,
+            b_hat,
+            recovers: coulomb,
+            schedule_tracker: tracker.clone(),
+            tracker,
+            origin: 0,
+            rest,
+            rest_tau,
+            catch_gain,
+            estimator_gain,
+            estimate: [e[0], e[1], e[2], e[3], e[4], 0.0],
+            recovery: None,
+            pending: None,
+            replans: 0,
+        })
+    }
+}
+
+/// The catch law's gain and the estimator's on [x; d1; d2] (module docs, 4 and 5),
+/// both from the frictionless model's tangent at the final rest, with
+/// [`PreviewTuning::default`]'s weights.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RestGains {
+    /// K of the catch law τ1 = τ_rest − K (x − x_rest) − d̂1 (the LQR of the rest).
+    pub catch: Matrix1x4<f64>,
+    /// The steady-state Kalman gain of the estimate [x; d1; d2] from θ1, θ2, with
+    /// d1 and d2 random walks, d2's of process noise `q_push`.
+    pub estimator: SMatrix<f64, 6, 2>,
+}
+
+impl RestGains {
+    /// The gains at the rest `rest`, held by `rest_tau`, of `frictionless` sampled
+    /// at `ts`, for the flat output's coefficient `c_f1`.
+    pub fn new(
+        frictionless: &Pendubot,
+        rest: &State,
+        rest_tau: f64,
+        q_push: f64,
+        c_f1: f64,
+        ts: f64,
+    ) -> Result<Self, ReplanningError> {
+        let tuning = PreviewTuning::default();
+        let rest = *rest;
         let (phi, psi) = {
             let (a, b) = frictionless.jacobian(&rest, rest_tau);
             hold(&a, &b, ts)
@@ -507,8 +557,8 @@ impl Replanning {
         };
         let psi2 = {
             let (mut pushed, mut still) = (rest, rest);
-            rk4(&frictionless, &mut pushed, rest_tau, 1.0, ts, 2);
-            rk4(&frictionless, &mut still, rest_tau, 0.0, ts, 2);
+            rk4(frictionless, &mut pushed, rest_tau, 1.0, ts, 2);
+            rk4(frictionless, &mut still, rest_tau, 0.0, ts, 2);
             deviation(&pushed, &still)
         };
         let estimator_gain = {
@@ -525,30 +575,15 @@ impl Replanning {
                 tuning.qo_rate,
                 tuning.qo_rate,
                 tuning.qo_torque,
-                self.tuning.q_push,
+                q_push,
             ]));
             let l = kalman_gain(&a, &c, &qo, &(DMatrix::identity(2, 2) * tuning.ro_angle))
                 .map_err(|_| ReplanningError::Riccati("estimator"))?;
             SMatrix::<f64, 6, 2>::from_fn(|i, j| l[(i, j)])
         };
-        let e = p.probe.absolute_estimate();
-        Ok(Following {
-            told,
-            planned_on,
-            c_hat,
-            b_hat,
-            recovers: coulomb,
-            schedule_tracker: tracker.clone(),
-            tracker,
-            origin: 0,
-            rest,
-            rest_tau,
-            catch_gain,
-            estimator_gain,
-            estimate: [e[0], e[1], e[2], e[3], e[4], 0.0],
-            recovery: None,
-            pending: None,
-            replans: 0,
+        Ok(Self {
+            catch: catch_gain,
+            estimator: estimator_gain,
         })
     }
 }
@@ -747,8 +782,8 @@ impl Following {
 }
 
 /// Every start `screen` FDDP iterations, then the one of the lowest merit to the
-/// end; the next if its rollout is not finite.
-fn screened(
+/// end; the next if its rollout is not finite (module docs, 5).
+pub fn screened(
     planner: &Planner,
     target: &Reference,
     starts: &[&Reference],
@@ -782,7 +817,7 @@ fn screened(
 /// The torque of `tracker` at its sample `kk` for the absolute estimate `x`
 /// ([θ1, θ2, θ̇1, θ̇2, …]) and the joint-1 disturbance `d1`. The estimate is taken as
 /// the tracker's corrected estimate: no innovation is left.
-fn tracked_torque(tracker: &PreviewLqr, kk: u64, x: &[f64], d1: f64) -> Result<f64, StepError> {
+pub fn tracked_torque(tracker: &PreviewLqr, kk: u64, x: &[f64], d1: f64) -> Result<f64, StepError> {
     let reference = tracker.reference();
     let dx = deviation(x, &reference.states[reference.index(kk)]);
     let at = Measurement {
