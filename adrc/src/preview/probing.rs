@@ -50,6 +50,25 @@ pub const NEGLIGIBLE: f64 = 0.001;
 /// inversion's post-action decays with the zeros of τ1 → f (11.8 rad/s at the
 /// paper's rests, e^−59 in 5 s).
 pub const HORIZON_TAIL: f64 = 5.0;
+/// The tracker's weights for b̂ = `b`: from [`PreviewTuning::light`] at 0 to
+/// [`PreviewTuning::heavy`] at [`HEAVY_FROM`], with s = min(b/[`HEAVY_FROM`], 1)²
+/// (module docs).
+pub(super) fn viscous_weights(b: f64) -> PreviewTuning {
+    let s = (b / HEAVY_FROM).min(1.0).powi(2);
+    PreviewTuning::light().towards(&PreviewTuning::heavy(), s)
+}
+
+/// The b̂ (N·m·s/rad) a tracker is built for from the estimate `b`: clamped to
+/// [0, [`LARGEST_ESTIMATE`]], and 0 below [`NEGLIGIBLE`].
+pub(super) fn taken_viscous(b: f64) -> f64 {
+    let b = b.clamp(0.0, LARGEST_ESTIMATE);
+    if b < NEGLIGIBLE {
+        0.0
+    } else {
+        b
+    }
+}
+
 /// The work units (`super::tracker` docs) a tracker costs per reference point,
 /// with room for twelve Newton iterations (the paper's schedule takes six): the
 /// budget per sample is this times the points, spread over the samples between the
@@ -190,7 +209,6 @@ impl ProbingPreview {
         torque_limit: Option<f64>,
         b: f64,
     ) -> Result<TrackerJob, PreviewError> {
-        let s = (b / HEAVY_FROM).min(1.0).powi(2);
         let friction = Friction {
             viscous: [0.0, b],
             ..Friction::default()
@@ -202,7 +220,7 @@ impl ProbingPreview {
             sample_time,
             horizon,
             torque_limit,
-            tuning: &PreviewTuning::light().towards(&PreviewTuning::heavy(), s),
+            tuning: &viscous_weights(b),
         })
     }
 
@@ -297,12 +315,7 @@ impl ProbingPreview {
                 return Err(StepError::NonFiniteState);
             }
             if k == self.decision {
-                let b = self
-                    .estimator
-                    .estimate(&windows)
-                    .unwrap_or(0.0)
-                    .clamp(0.0, LARGEST_ESTIMATE);
-                viscous = Some(if b < NEGLIGIBLE { 0.0 } else { b });
+                viscous = Some(taken_viscous(self.estimator.estimate(&windows).unwrap_or(0.0)));
             }
         }
         if let Some(b) = viscous {

@@ -58,7 +58,7 @@ use nalgebra::{DMatrix, DVector, Matrix1x4, Matrix4, SMatrix, Vector4};
 use super::guessed::{GuessError, GuessedProbe};
 use super::identify::{CoulombEstimator, CoulombSums, Probe};
 use super::plan::{Plan, PlanError, PlanSearch, PlanTuning, Planner};
-use super::probing::{ProbingPreview, HEAVY_FROM, LARGEST_ESTIMATE, NEGLIGIBLE};
+use super::probing::{taken_viscous, viscous_weights, ProbingPreview};
 use super::tracker::{
     hold, stable_inversion, state_weight, PreviewError, PreviewLqr, PreviewTuning, Reference, TrackerSpec,
 };
@@ -167,9 +167,10 @@ pub enum ReplanningError {
 /// What a replan hands over at its handover sample.
 #[derive(Debug, Clone)]
 enum Handover {
-    /// The plan's reference, its tracker unless the schedule's takes over again
-    /// (the estimate had settled).
-    Plan(Reference, Option<Box<PreviewLqr>>),
+    /// The tracker along the plan.
+    Plan(Box<PreviewLqr>),
+    /// The estimate had settled: the schedule's tracker takes over again.
+    BackOnSchedule,
     /// The replan was refused or failed: the catch law takes over.
     Refused,
 }
@@ -203,31 +204,24 @@ impl Probing {
     }
 }
 
-/// A recovery: the sample it began at, and the plan it follows (`None`: the
-/// catch law holds).
-type Recovery = (u64, Option<Reference>);
+/// A recovery: the sample it began at, and whether it follows a plan (the
+/// tracker's; `false`: the catch law holds).
+type Recovery = (u64, bool);
 
 /// Everything from the end of the probe on.
 #[derive(Debug, Clone)]
 struct Following {
-    /// The model told ĉ (exact trigonometry): the estimate's.
+    /// The model told the friction estimated, ĉ or b̂ (exact trigonometry): the
+    /// estimate's. The plans use it with the sum identities.
     told: Pendubot,
-    /// The same with the sum identities: the plans'.
-    planned_on: Pendubot,
-    /// ĉ (N·m): 0 unless it recovers.
-    c_hat: f64,
-    /// b̂ (N·m·s/rad): 0 if it recovers.
-    b_hat: f64,
     /// Whether a slip starts a recovery: ĉ reached [`ReplanningTuning::min_coulomb`].
     recovers: bool,
     /// The law tracking now, and the sample its reference starts at.
     tracker: PreviewLqr,
     origin: u64,
-    /// The schedule's plan's tracker.
+    /// The schedule's tracker (of its plan, or the viscous path's inversion); its
+    /// reference ends at the final rest.
     schedule_tracker: PreviewLqr,
-    /// The final rest and its torque.
-    rest: State,
-    rest_tau: f64,
     /// The catch law's gain.
     catch_gain: Matrix1x4<f64>,
     /// The estimator's gain on [x; d1; d2].
@@ -261,6 +255,37 @@ pub struct Replanning {
     sample: u64,
     /// The sample the probe ended at (the schedule's tracker's first).
     probe_end: Option<u64>,
+    /// The settings' times in samples.
+    counts: SampleCounts,
+}
+
+/// The times of [`ReplanningTuning`] and of the probe, in samples.
+#[derive(Debug, Clone, Copy)]
+struct SampleCounts {
+    /// The probe's takeover ([`Probe::takeover`]).
+    takeover: u64,
+    /// [`ReplanningTuning::probe_cut`].
+    probe_cut: u64,
+    /// [`ReplanningTuning::every`].
+    every: u64,
+    /// [`ReplanningTuning::latency`], at least one.
+    latency: u64,
+    /// [`ReplanningTuning::horizon`].
+    horizon: usize,
+}
+
+/// What a sample of [`Following`] needs of its [`Replanning`].
+#[derive(Debug, Clone, Copy)]
+struct Context<'a> {
+    tuning: &'a ReplanningTuning,
+    params: &'a PhysicalParams,
+    schedule: &'a Schedule,
+    sample_time: f64,
+    /// The reference's horizon (s).
+    horizon: f64,
+    torque_limit: f64,
+    c_f1: f64,
+    counts: SampleCounts,
 }
 
 /// The deviation of the first four of `x` from `from`.
@@ -299,6 +324,14 @@ impl Replanning {
             sums: CoulombSums::default(),
         };
         let c_f1 = Linearization::new(params)?.flat_theta1_coefficient();
+        let samples = |t: f64| (t / sample_time).round();
+        let counts = SampleCounts {
+            takeover: samples(Probe::default().takeover) as u64,
+            probe_cut: samples(tuning.probe_cut) as u64,
+            every: samples(tuning.every) as u64,
+            latency: samples(tuning.latency).max(1.0) as u64,
+            horizon: samples(tuning.horizon) as usize,
+        };
         Ok(Self {
             tuning,
             params: *params,
@@ -311,6 +344,7 @@ impl Replanning {
             phase: Phase::Probing(Box::new(probing)),
             sample: 0,
             probe_end: None,
+            counts,
         })
     }
 
@@ -324,7 +358,7 @@ impl Replanning {
     pub fn coulomb_estimate(&self) -> Option<f64> {
         match &self.phase {
             Phase::Probing(_) => None,
-            Phase::Following(f) => Some(f.c_hat),
+            Phase::Following(f) => Some(f.told.friction().coulomb[1]),
         }
     }
 
@@ -338,7 +372,7 @@ impl Replanning {
     pub fn viscous_estimate(&self) -> Option<f64> {
         match &self.phase {
             Phase::Probing(_) => None,
-            Phase::Following(f) => Some(f.b_hat),
+            Phase::Following(f) => Some(f.told.friction().viscous[1]),
         }
     }
 
@@ -374,22 +408,32 @@ impl Replanning {
         }
         let k = self.sample;
         if let Phase::Probing(p) = &self.phase {
-            let takeover = (Probe::default().takeover / self.sample_time).round() as u64;
-            let cut = (self.tuning.probe_cut / self.sample_time).round() as u64;
-            let ended = k >= takeover || p.probe.handed().is_some_and(|handed| k >= handed + cut);
+            let SampleCounts {
+                takeover, probe_cut, ..
+            } = self.counts;
+            let ended = k >= takeover || p.probe.handed().is_some_and(|handed| k >= handed + probe_cut);
             if ended {
                 let following = self.following(p).map_err(|_| StepError::NoPlan)?;
                 self.phase = Phase::Following(Box::new(following));
                 self.probe_end = Some(k);
             }
         }
-        let parts = self.spec_parts();
+        let context = Context {
+            tuning: &self.tuning,
+            params: &self.params,
+            schedule: &self.schedule,
+            sample_time: self.sample_time,
+            horizon: self.horizon,
+            torque_limit: self.torque_limit,
+            c_f1: self.c_f1,
+            counts: self.counts,
+        };
         let tau1 = match &mut self.phase {
             Phase::Probing(p) => {
                 p.estimator.update(&mut p.sums, m.theta1, m.theta2);
                 p.probe.step(m)?.tau1
             }
-            Phase::Following(f) => f.step(k, m, &self.tuning, &self.params, &self.schedule, parts)?,
+            Phase::Following(f) => f.step(k, m, &context)?,
         };
         if !tau1.is_finite() {
             return Err(StepError::NonFiniteTorque);
@@ -408,16 +452,6 @@ impl Replanning {
             tracking_error: flat_output - flat_reference,
             disturbance_estimate,
         })
-    }
-
-    /// The numbers every tracker is built with: sample time, horizon, limit, c_f1.
-    fn spec_parts(&self) -> SpecParts {
-        SpecParts {
-            sample_time: self.sample_time,
-            horizon: self.horizon,
-            torque_limit: self.torque_limit,
-            c_f1: self.c_f1,
-        }
     }
 
     /// The end of the probe: (b̂, ĉ), and for a Coulomb friction the schedule's
@@ -443,7 +477,7 @@ impl Replanning {
             tuning,
         };
         let tuning = PreviewTuning::default();
-        let (c_hat, b_hat, friction, tracker) = if coulomb {
+        let (friction, tracker) = if coulomb {
             // ĉ alone, the plan through stick and slip for it, and its tracker.
             let friction = Friction {
                 coulomb: [0.0, c_alone],
@@ -465,23 +499,18 @@ impl Replanning {
             let mut tracker_tuning = tuning;
             tracker_tuning.q[3] = self.tuning.q_rate2;
             let tracker = PreviewLqr::along(&spec(friction, &tracker_tuning), plan)?;
-            (c_alone, 0.0, friction, tracker)
+            (friction, tracker)
         } else {
             // The preview's tracker for b̂ (`super::probing`): the stable inversion
-            // with b̂, its weights from light to heavy with b̂.
-            let b = b_joint.clamp(0.0, LARGEST_ESTIMATE);
-            let b = if b < NEGLIGIBLE { 0.0 } else { b };
+            // with b̂, and its weights for b̂.
+            let b = taken_viscous(b_joint);
             let friction = Friction {
                 viscous: [0.0, b],
                 ..smooth
             };
-            let s = (b / HEAVY_FROM).min(1.0).powi(2);
-            let weights = PreviewTuning::light().towards(&PreviewTuning::heavy(), s);
-            let tracker = PreviewLqr::new(&spec(friction, &weights))?;
-            (0.0, b, friction, tracker)
+            let tracker = PreviewLqr::new(&spec(friction, &viscous_weights(b)))?;
+            (friction, tracker)
         };
-        let told = Pendubot::new(&self.params, friction);
-        let planned_on = told.with_trigonometry(Trigonometry::SumIdentities);
         let r = tracker.reference();
         let (rest, rest_tau) = (
             *r.states.last().expect("a reference"),
@@ -493,16 +522,11 @@ impl Replanning {
         } = RestGains::new(&frictionless, &rest, rest_tau, self.tuning.q_push, c_f1, ts)?;
         let e = p.probe.absolute_estimate();
         Ok(Following {
-            told,
-            planned_on,
-            c_hat,
-            b_hat,
+            told: Pendubot::new(&self.params, friction),
             recovers: coulomb,
             schedule_tracker: tracker.clone(),
             tracker,
             origin: 0,
-            rest,
-            rest_tau,
             catch_gain,
             estimator_gain,
             estimate: [e[0], e[1], e[2], e[3], e[4], 0.0],
@@ -588,33 +612,26 @@ impl RestGains {
     }
 }
 
-/// The numbers every tracker of [`Following`] is built with.
-#[derive(Debug, Clone, Copy)]
-struct SpecParts {
-    sample_time: f64,
-    horizon: f64,
-    torque_limit: f64,
-    c_f1: f64,
-}
-
 impl Following {
+    /// The final rest and its torque: the schedule's reference's last point.
+    fn rest(&self) -> (&State, f64) {
+        let r = self.schedule_tracker.reference();
+        (
+            r.states.last().expect("a reference"),
+            *r.torques.last().expect("a reference"),
+        )
+    }
+
     /// The catch law at the absolute estimate `x` with the joint-1 disturbance `d1`.
     fn catch_law(&self, x: &[f64], d1: f64, limit: f64) -> f64 {
-        (self.rest_tau - (self.catch_gain * deviation(x, &self.rest))[0] - d1).clamp(-limit, limit)
+        let (rest, rest_tau) = self.rest();
+        (rest_tau - (self.catch_gain * deviation(x, rest))[0] - d1).clamp(-limit, limit)
     }
 
     /// Sample `k`'s torque from the measurement `m`, the recovery decided and
     /// handed over, and the estimate advanced.
-    fn step(
-        &mut self,
-        k: u64,
-        m: Measurement,
-        tuning: &ReplanningTuning,
-        params: &PhysicalParams,
-        schedule: &Schedule,
-        parts: SpecParts,
-    ) -> Result<f64, StepError> {
-        let (ts, limit) = (parts.sample_time, parts.torque_limit);
+    fn step(&mut self, k: u64, m: Measurement, context: &Context) -> Result<f64, StepError> {
+        let (ts, limit) = (context.sample_time, context.torque_limit);
         let innovation = [m.theta1 - self.estimate[0], m.theta2 - self.estimate[1]];
         for (i, e) in self.estimate.iter_mut().enumerate() {
             *e += self.estimator_gain[(i, 0)] * innovation[0] + self.estimator_gain[(i, 1)] * innovation[1];
@@ -623,44 +640,39 @@ impl Following {
         let mut tau = tracked_torque(&self.tracker, k - self.origin, &self.estimate, d1)?;
         let reference = self.tracker.reference();
         let rate2_off = self.estimate[3] - reference.states[reference.index(k - self.origin)][3];
-        if self.recovery.is_none() && rate2_off.abs() > tuning.slip && self.recovers {
-            self.recovery = Some((k, None));
+        if self.recovery.is_none() && rate2_off.abs() > context.tuning.slip && self.recovers {
+            self.recovery = Some((k, false));
         }
-        let every = (tuning.every / ts).round() as u64;
-        if let Some((since, last)) = &self.recovery {
+        let every = context.counts.every;
+        if let Some((since, following_plan)) = self.recovery {
             // Until the first plan of the recovery, the catch law.
-            let catching = last.is_none();
+            let catching = !following_plan;
             if catching {
                 tau = self.catch_law(&self.estimate, d1, limit);
             }
             let elapsed = k - since;
             let due = catching || (every > 0 && elapsed % every == 0);
             if due && self.pending.is_none() {
-                let handover = self.replan(k, tau, catching, tuning, params, schedule, parts);
+                let handover = self.replan(k, tau, catching, context);
                 self.pending = Some(handover);
                 self.replans += 1;
             }
         }
         // What is due at the next sample takes over there.
         match self.pending.take_if(|(h, _)| *h == k + 1) {
-            Some((handover, Handover::Plan(planned, follower))) => {
-                let since = self.recovery.as_ref().map_or(handover, |(since, _)| *since);
-                match follower {
-                    Some(follower) => {
-                        self.recovery = Some((since, Some(planned)));
-                        self.tracker = *follower;
-                        self.origin = handover;
-                    }
-                    None => {
-                        // Back on the schedule's plan: its tracker takes over again.
-                        self.recovery = None;
-                        self.tracker = self.schedule_tracker.clone();
-                        self.origin = 0;
-                    }
-                }
+            Some((handover, Handover::Plan(follower))) => {
+                let since = self.recovery.map_or(handover, |(since, _)| since);
+                self.recovery = Some((since, true));
+                self.tracker = *follower;
+                self.origin = handover;
+            }
+            Some((_, Handover::BackOnSchedule)) => {
+                self.recovery = None;
+                self.tracker = self.schedule_tracker.clone();
+                self.origin = 0;
             }
             Some((_, Handover::Refused)) => {
-                self.recovery = self.recovery.take().map(|(since, _)| (since, None));
+                self.recovery = self.recovery.map(|(since, _)| (since, false));
             }
             None => {}
         }
@@ -673,22 +685,11 @@ impl Following {
 
     /// The replan decided at sample `k`, whose current torque is `tau` (the catch
     /// law's when `catching`): its handover sample and what it hands over.
-    #[allow(clippy::too_many_arguments)]
-    fn replan(
-        &self,
-        k: u64,
-        tau: f64,
-        catching: bool,
-        tuning: &ReplanningTuning,
-        params: &PhysicalParams,
-        schedule: &Schedule,
-        parts: SpecParts,
-    ) -> (u64, Handover) {
-        let (ts, limit) = (parts.sample_time, parts.torque_limit);
-        let latency = (tuning.latency / ts).round().max(1.0) as u64;
+    fn replan(&self, k: u64, tau: f64, catching: bool, context: &Context) -> (u64, Handover) {
+        let (ts, limit, tuning) = (context.sample_time, context.torque_limit, context.tuning);
         let e = &self.estimate;
         // The state at the handover, predicted under the current law.
-        let handover = k + latency;
+        let handover = k + context.counts.latency;
         let mut start = [e[0], e[1], e[2], e[3]];
         rk4(&self.told, &mut start, tau + e[4], e[5], ts, 2);
         for j in k + 1..handover {
@@ -699,12 +700,13 @@ impl Following {
             };
             rk4(&self.told, &mut start, u + e[4], e[5], ts, 2);
         }
+        let planned_on = self.told.with_trigonometry(Trigonometry::SumIdentities);
         let planner = Planner {
             joint2_torque: e[5],
             tuning: tuning.recovery,
-            ..Planner::new(&self.planned_on, parts.c_f1, ts, Some(limit))
+            ..Planner::new(&planned_on, context.c_f1, ts, Some(limit))
         };
-        let n = (tuning.horizon / ts).round() as usize;
+        let n = context.counts.horizon;
         // The target: the schedule's plan from the handover on.
         let schedule_ref = self.schedule_tracker.reference();
         let at = |i: usize| schedule_ref.index(handover + i as u64);
@@ -727,24 +729,21 @@ impl Following {
             cold.states.push(z);
             cold.torques.push(u);
         }
-        cold.torques.push(self.rest_tau);
-        // The last plan's remainder, its end held.
-        let warm = self
-            .recovery
-            .as_ref()
-            .and_then(|(_, last)| last.as_ref())
-            .map(|last| {
-                let j = (handover - self.origin) as usize;
-                let at = |i: usize| (j + i).min(last.states.len() - 1);
-                let mut warm = Reference {
-                    states: vec![start],
-                    torques: Vec::with_capacity(n + 1),
-                    ..target.clone()
-                };
-                warm.states.extend((1..=n).map(|i| last.states[at(i)]));
-                warm.torques.extend((0..=n).map(|i| last.torques[at(i)]));
-                warm
-            });
+        cold.torques.push(self.rest().1);
+        // The remainder of the plan followed now, its end held.
+        let warm = (!catching).then(|| {
+            let last = self.tracker.reference();
+            let j = (handover - self.origin) as usize;
+            let at = |i: usize| (j + i).min(last.states.len() - 1);
+            let mut warm = Reference {
+                states: vec![start],
+                torques: Vec::with_capacity(n + 1),
+                ..target.clone()
+            };
+            warm.states.extend((1..=n).map(|i| last.states[at(i)]));
+            warm.torques.extend((0..=n).map(|i| last.torques[at(i)]));
+            warm
+        });
         // The target itself from the start, its gaps closed by FDDP.
         let mut onto = Reference {
             states: vec![start],
@@ -757,26 +756,25 @@ impl Following {
         let planned = screened(&planner, &target, &starts, tuning.screen_iterations)
             .ok()
             .filter(|p| p.max_defect <= tuning.max_defect);
-        match planned {
-            Some(p) => {
-                let settled = deviation(e, &schedule_ref.states[schedule_ref.index(k)]).amax() < SETTLED;
-                let planned = p.reference.clone();
-                let spec = TrackerSpec {
-                    model: params,
-                    friction: *self.told.friction(),
-                    schedule,
-                    sample_time: ts,
-                    horizon: parts.horizon,
-                    torque_limit: Some(limit),
-                    tuning: &PreviewTuning::default(),
-                };
-                match (settled, PreviewLqr::along(&spec, p)) {
-                    (true, _) => (handover, Handover::Plan(planned, None)),
-                    (false, Ok(follower)) => (handover, Handover::Plan(planned, Some(Box::new(follower)))),
-                    (false, Err(_)) => (handover, Handover::Refused),
-                }
-            }
-            None => (handover, Handover::Refused),
+        let Some(plan) = planned else {
+            return (handover, Handover::Refused);
+        };
+        let settled = deviation(e, &schedule_ref.states[schedule_ref.index(k)]).amax() < SETTLED;
+        if settled {
+            return (handover, Handover::BackOnSchedule);
+        }
+        let spec = TrackerSpec {
+            model: context.params,
+            friction: *self.told.friction(),
+            schedule: context.schedule,
+            sample_time: ts,
+            horizon: context.horizon,
+            torque_limit: Some(limit),
+            tuning: &PreviewTuning::default(),
+        };
+        match PreviewLqr::along(&spec, plan) {
+            Ok(follower) => (handover, Handover::Plan(Box::new(follower))),
+            Err(_) => (handover, Handover::Refused),
         }
     }
 }
