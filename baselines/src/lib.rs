@@ -12,8 +12,9 @@
 //!   coefficient, then the stable inversion of the nonlinear model along the
 //!   schedule tracked by a time-varying LQR (docs/FRICTION.md);
 //! - `replanning`: the replanning controller ([`adrc::preview::replanning`]): a
-//!   probe that estimates the joint-2 Coulomb friction, the schedule's plan
-//!   through stick and slip for it, and a replan back onto it after every slip
+//!   probe that tells viscous from Coulomb friction on joint 2, then for a viscous
+//!   joint the preview's tracker, for a Coulomb joint the schedule's plan through
+//!   stick and slip and a replan back onto it after every slip
 //!   (docs/FRICTION.md). Every plan is made in the sample that decides it: exact
 //!   in lockstep, slow in wall-clock time.
 //!
@@ -31,7 +32,7 @@ pub use lqr::{Lqr, LqrError, LqrTuning};
 #[derive(Debug, thiserror::Error)]
 pub enum BaselineError {
     /// The name is none of [`CONTROLLERS`].
-    #[error("unknown controller {0:?}: the controllers are adrc, adrc-zoh, lqr, preview, replanning")]
+    #[error("unknown controller {:?}: the controllers are {}", .0, CONTROLLERS.join(", "))]
     Unknown(String),
     /// The ADRC of the configuration cannot be built.
     #[error(transparent)]
