@@ -197,40 +197,28 @@ pub struct CoulombSums {
     angles: [[f64; 2]; COULOMB_HISTORY],
     /// Samples seen.
     samples: u64,
-    /// Σ n_w e_w.
-    ne: f64,
-    /// Σ e_w².
-    ee: f64,
-    /// Σ n_w d_w, Σ d_w e_w and Σ d_w², with d_w = ∫ φ θ̇2: the viscous term's.
-    nd: f64,
-    de: f64,
-    dd: f64,
-    /// The normal equations of n_w on [e_w, d_w, a_w], the friction's two
-    /// regressors and β2's (`estimate_with_model_error`): Σ r rᵀ (upper triangle,
-    /// row by row) and Σ n_w r.
-    normal: [f64; MODEL_ERROR_TERMS],
-    rhs: [f64; MODEL_ERROR_REGRESSORS],
+    /// The normal equations of n_w on r_w = [e_w, d_w, a_w]: Coulomb's regressor,
+    /// the viscous term's d_w = ∫ φ θ̇2, and β2's a_w. Σ r rᵀ (upper triangle, row
+    /// by row: Σ e², Σ e d, Σ e a, Σ d², Σ d a, Σ a²) and Σ n_w r. Each estimate
+    /// takes the part of them it needs.
+    normal: [f64; NORMAL_TERMS],
+    rhs: [f64; REGRESSORS],
     /// Windows taken.
     windows: u32,
 }
 
-/// The regressors of [`CoulombEstimator::estimate_with_model_error`].
-const MODEL_ERROR_REGRESSORS: usize = 3;
+/// The regressors of [`CoulombSums`]' normal equations.
+const REGRESSORS: usize = 3;
 /// The entries of the upper triangle of their normal matrix.
-const MODEL_ERROR_TERMS: usize = MODEL_ERROR_REGRESSORS * (MODEL_ERROR_REGRESSORS + 1) / 2;
+const NORMAL_TERMS: usize = REGRESSORS * (REGRESSORS + 1) / 2;
 
 impl Default for CoulombSums {
     fn default() -> Self {
         Self {
             angles: [[0.0; 2]; COULOMB_HISTORY],
             samples: 0,
-            ne: 0.0,
-            ee: 0.0,
-            nd: 0.0,
-            de: 0.0,
-            dd: 0.0,
-            normal: [0.0; MODEL_ERROR_TERMS],
-            rhs: [0.0; MODEL_ERROR_REGRESSORS],
+            normal: [0.0; NORMAL_TERMS],
+            rhs: [0.0; REGRESSORS],
             windows: 0,
         }
     }
@@ -311,24 +299,19 @@ impl CoulombEstimator {
         }
         let r = [e, d, a];
         let mut at = 0;
-        for i in 0..MODEL_ERROR_REGRESSORS {
-            for j in i..MODEL_ERROR_REGRESSORS {
+        for i in 0..REGRESSORS {
+            for j in i..REGRESSORS {
                 sums.normal[at] += r[i] * r[j];
                 at += 1;
             }
             sums.rhs[i] += n * r[i];
         }
-        sums.ne += n * e;
-        sums.ee += e * e;
-        sums.nd += n * d;
-        sums.de += d * e;
-        sums.dd += d * d;
         sums.windows += 1;
     }
 
     /// ĉ (N·m) from `sums`, or None while joint 2 has not slid through a window.
     pub fn estimate(&self, sums: &CoulombSums) -> Option<f64> {
-        (sums.windows > 0).then(|| sums.ne / sums.ee)
+        (sums.windows > 0).then(|| sums.rhs[0] / sums.normal[0])
     }
 
     /// (b̂, ĉ) (N·m·s/rad, N·m) of a joint 2 with viscous and Coulomb friction from
@@ -338,14 +321,10 @@ impl CoulombEstimator {
     /// (the windows' rates nearly in proportion to their tanh, as where every window
     /// slides at one speed).
     pub fn estimate_with_viscous(&self, sums: &CoulombSums) -> Option<(f64, f64)> {
-        let det = sums.dd * sums.ee - sums.de * sums.de;
-        let separable = sums.windows >= 2 && det > 1e-6 * sums.dd * sums.ee;
-        separable.then(|| {
-            (
-                (sums.nd * sums.ee - sums.ne * sums.de) / det,
-                (sums.ne * sums.dd - sums.nd * sums.de) / det,
-            )
-        })
+        let ([ee, de, _, dd, ..], [ne, nd, _]) = (sums.normal, sums.rhs);
+        let det = dd * ee - de * de;
+        let separable = sums.windows >= 2 && det > 1e-6 * dd * ee;
+        separable.then(|| ((nd * ee - ne * de) / det, (ne * dd - nd * de) / det))
     }
 }
 
@@ -358,13 +337,13 @@ impl CoulombEstimator {
     /// regressor (β3 cos θ2 θ̇1), and its error is taken up too. None with fewer
     /// than three windows, or while the normal matrix is singular.
     pub fn estimate_with_model_error(&self, sums: &CoulombSums) -> Option<(f64, f64)> {
-        if sums.windows < MODEL_ERROR_REGRESSORS as u32 {
+        if sums.windows < REGRESSORS as u32 {
             return None;
         }
         let mut m = Matrix3::zeros();
         let mut at = 0;
-        for i in 0..MODEL_ERROR_REGRESSORS {
-            for j in i..MODEL_ERROR_REGRESSORS {
+        for i in 0..REGRESSORS {
+            for j in i..REGRESSORS {
                 m[(i, j)] = sums.normal[at];
                 m[(j, i)] = sums.normal[at];
                 at += 1;
