@@ -23,7 +23,7 @@ fn controller_sample(c: &mut Criterion) {
                 controller
                     .set_state(adrc::ControllerState {
                         sample: 3_600,
-                        ..*start.state()
+                        ..start.state().clone()
                     })
                     .unwrap();
             }

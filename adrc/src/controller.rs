@@ -3,6 +3,7 @@
 //! ERRATA.md.
 
 use std::f64::consts::FRAC_PI_2;
+use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
@@ -13,7 +14,10 @@ use crate::interface::{MAX_ABS_ANGLE, OUTPUTS};
 use crate::linearization::Linearization;
 use crate::observer::{Eso, EsoTuning, Luenberger, LuenbergerTuning, MAX_ESO_ORDER};
 use crate::params::PhysicalParams;
-use crate::preview::{Estimate, PreviewError, PreviewState, ProbingPreview};
+use crate::preview::replanning::{PreparedStep, ReplanningLaw, ReplanningState};
+use crate::preview::{
+    Estimate, PreviewError, PreviewState, ProbingPreview, ReplanningError, ReplanningTuning,
+};
 use crate::stability::{euler_transition, spectral_radius};
 use crate::trajectory::{ReferencePoint, Schedule};
 use crate::{ConfigError, ControllerError, StepError};
@@ -52,6 +56,24 @@ pub enum Variant {
     /// probe that finds the joint-2 viscous friction ([`crate::preview`];
     /// docs/FRICTION.md). Positions only, the same sample time and torque limit.
     Preview,
+    /// Not the paper's: the preview family for a joint-2 friction it is not told,
+    /// viscous or Coulomb. A probe in the first rest tells the two apart and
+    /// estimates the friction; then the preview's tracker for a viscous b̂, or for a
+    /// Coulomb ĉ the plan of the schedule through stick and slip and a replan after
+    /// every slip ([`crate::preview::replanning`]; docs/FRICTION.md). Positions
+    /// only, the same sample time; it needs a torque limit, which it plans within.
+    Replanning,
+}
+
+impl Variant {
+    /// The variant's name, as a `[controller] variant` value.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+            Self::Preview => "preview",
+            Self::Replanning => "replanning",
+        }
+    }
 }
 
 /// Everything the controller is built from, except the reference schedule.
@@ -73,7 +95,8 @@ pub struct ControllerConfig {
     pub torque_limit: Option<f64>,
     /// Discretisation of the observers.
     pub discretisation: Discretisation,
-    /// Which controller: the paper's (the default) or the preview variant.
+    /// Which controller: the paper's (the default), the preview variant or the
+    /// replanning variant.
     pub variant: Variant,
 }
 
@@ -94,8 +117,9 @@ impl Default for ControllerConfig {
 
 pub use crate::interface::{Measurement, Sample};
 
-/// The controller's dynamic state: all that changes from sample to sample.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// The controller's dynamic state: all that changes from sample to sample. A copy
+/// is cheap: for the replanning variant the plans in it are shared.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ControllerState {
     /// Index k of the next sample; t_k = k · sample_time.
     pub sample: u64,
@@ -106,6 +130,8 @@ pub struct ControllerState {
     /// The preview variant's estimate, probe integrals and b̂
     /// ([`PreviewState::INITIAL`] for the paper's controller).
     pub preview: PreviewState,
+    /// The replanning variant's state (`None` for the others).
+    pub replanning: Option<ReplanningState>,
 }
 
 impl ControllerState {
@@ -116,12 +142,13 @@ impl ControllerState {
         luenberger: [0.0; 2],
         eso: [0.0; MAX_ESO_ORDER],
         preview: PreviewState::INITIAL,
+        replanning: None,
     };
 }
 
 /// Sample k's signals, computed by [`Controller::prepare`] and not yet applied:
 /// what [`Controller::commit`] advances the observers with.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct PendingSample {
     /// The signals of the sample (τ_k and the rest).
     pub sample: Sample,
@@ -132,6 +159,8 @@ pub struct PendingSample {
     /// The preview variant: its corrected estimate x̄_k and the measured angles.
     corrected: Estimate,
     measurement: Measurement,
+    /// The replanning variant: the sample decided.
+    replanning: Option<PreparedStep>,
 }
 
 /// The flatness-based cascade-ESO ADRC of the paper.
@@ -151,6 +180,8 @@ pub struct Controller {
     zoh: Option<Box<(ZohStep, ZohStep)>>,
     /// The preview variant's trackers, for [`Variant::Preview`].
     preview: Option<Box<ProbingPreview>>,
+    /// The replanning variant's law, for [`Variant::Replanning`].
+    replanning: Option<Arc<ReplanningLaw>>,
     state: ControllerState,
 }
 
@@ -163,9 +194,10 @@ impl Controller {
 
     /// Checks `config` and `schedule` as [`Self::new`] does, without building what
     /// only running needs: for the preview variant, its trackers (the inversion of
-    /// the whole schedule, tens of milliseconds); their horizon and the schedule's
+    /// the whole schedule, tens of milliseconds), and for the replanning variant
+    /// its probe and inversion (a few hundred); their horizon and the schedule's
     /// first rest are checked. [`Self::new`] can still refuse a schedule that the
-    /// preview variant cannot invert.
+    /// preview or the replanning variant cannot invert.
     pub fn check(config: &ControllerConfig, schedule: &Schedule) -> Result<(), ControllerError> {
         Self::build(config, schedule.clone(), false).map(|_| ())
     }
@@ -243,8 +275,32 @@ impl Controller {
                 .into());
             }
         }
+        let replanning =
+            match (config.variant, trackers) {
+                (Variant::Replanning, _) if config.torque_limit.is_none() => return Err(ConfigError::new(
+                    "controller.torque_limit",
+                    "the replanning variant plans within the torque limit: set one (the suite's is 5.5 N·m)",
+                    0.0,
+                )
+                .into()),
+                (Variant::Replanning, true) => Some(Arc::new(
+                    ReplanningLaw::new(
+                        &config.model,
+                        schedule.clone(),
+                        ts,
+                        config.torque_limit.unwrap_or(f64::INFINITY),
+                        ReplanningTuning::default(),
+                    )
+                    .map_err(|e| replanning_error(e, &schedule))?,
+                )),
+                (Variant::Replanning, false) => {
+                    ReplanningLaw::check(&schedule, ts).map_err(|e| preview_error(e, &schedule))?;
+                    None
+                }
+                _ => None,
+            };
         let preview = match (config.variant, trackers) {
-            (Variant::Paper, _) => None,
+            (Variant::Paper | Variant::Replanning, _) => None,
             (Variant::Preview, true) => Some(Box::new(
                 ProbingPreview::new(&config.model, schedule.clone(), ts, config.torque_limit)
                     .map_err(|e| preview_error(e, &schedule))?,
@@ -254,9 +310,14 @@ impl Controller {
                 None
             }
         };
+        let state = ControllerState {
+            replanning: replanning.as_ref().map(|_| ReplanningState::initial()),
+            ..ControllerState::INITIAL
+        };
         Ok(Self {
             zoh,
             preview,
+            replanning,
             flat_theta1: linearization.flat_theta1_coefficient(),
             flat_ddot: linearization.flat_ddot_coefficient(),
             config: config.clone(),
@@ -265,7 +326,7 @@ impl Controller {
             luenberger,
             eso,
             gains,
-            state: ControllerState::INITIAL,
+            state,
         })
     }
 
@@ -308,12 +369,21 @@ impl Controller {
     /// Fails, changing nothing, if a value is not finite or the ESO entries beyond
     /// its order are not zero (a state of a differently configured controller).
     /// For the preview variant the state's b̂ must be the probe's, and past the
-    /// takeover its tracker is built here if it is not (once per b̂).
-    pub fn set_state(&mut self, state: ControllerState) -> Result<(), StepError> {
+    /// takeover its tracker is built here if it is not (once per b̂). For the
+    /// replanning variant its state must be there, and what it derives from its
+    /// friction estimate and its plans is built here if it is not
+    /// ([`ReplanningLaw::accept`]: for a Coulomb friction the schedule's plan, about
+    /// a second); a state taken from this controller has it all.
+    pub fn set_state(&mut self, mut state: ControllerState) -> Result<(), StepError> {
         let finite = state.luenberger.iter().chain(&state.eso).all(|v| v.is_finite());
         let tail_clear = state.eso[self.eso.order()..].iter().all(|v| *v == 0.0);
         if !(finite && tail_clear) {
             return Err(StepError::InvalidState);
+        }
+        match (&self.replanning, state.replanning.take()) {
+            (Some(law), Some(r)) => state.replanning = Some(law.accept(state.sample, r)?),
+            (None, None) => {}
+            _ => return Err(StepError::InvalidState),
         }
         match self.preview.as_mut() {
             Some(preview) => preview.accept(state.sample, &state.preview)?,
@@ -329,9 +399,17 @@ impl Controller {
         self.preview.as_deref()
     }
 
+    /// The replanning variant's law, for [`Variant::Replanning`].
+    pub fn replanning(&self) -> Option<&ReplanningLaw> {
+        self.replanning.as_deref()
+    }
+
     /// Back to sample 0 with the observers at rest.
     pub fn reset(&mut self) {
-        self.state = ControllerState::INITIAL;
+        self.state = ControllerState {
+            replanning: self.replanning.as_ref().map(|_| ReplanningState::initial()),
+            ..ControllerState::INITIAL
+        };
     }
 
     /// Index k of the next sample.
@@ -402,6 +480,9 @@ impl Controller {
         if let Some(preview) = &self.preview {
             return self.prepare_preview(preview, m);
         }
+        if let Some(law) = &self.replanning {
+            return self.prepare_replanning(law, m);
+        }
         let r = self.scheduled_reference();
         self.prepare_with_reference(m, r.value(), r.second_derivative())
     }
@@ -421,6 +502,27 @@ impl Controller {
             index: self.state.sample,
             corrected,
             measurement: m,
+            replanning: None,
+        })
+    }
+
+    /// [`Self::prepare`] for the replanning variant: the same checks of the
+    /// inputs and the outputs as the paper's controller.
+    fn prepare_replanning(&self, law: &ReplanningLaw, m: Measurement) -> Result<PendingSample, StepError> {
+        let plausible = m.theta1.abs() <= MAX_ABS_ANGLE && m.theta2.abs() <= MAX_ABS_ANGLE;
+        if !plausible {
+            return Err(input_error(m, 0.0, 0.0));
+        }
+        let state = self.state.replanning.as_ref().ok_or(StepError::InvalidState)?;
+        let (sample, prepared) = law.prepare(self.state.sample, state, m)?;
+        check_outputs(&sample)?;
+        Ok(PendingSample {
+            sample,
+            e_f2: 0.0,
+            index: self.state.sample,
+            corrected: [0.0; 5],
+            measurement: m,
+            replanning: Some(prepared),
         })
     }
 
@@ -432,7 +534,7 @@ impl Controller {
         f_ref: f64,
         f_ref_ddot: f64,
     ) -> Result<PendingSample, StepError> {
-        if self.preview.is_some() {
+        if self.preview.is_some() || self.replanning.is_some() {
             return Err(StepError::ExternalReference);
         }
         let (sample, e_f2) = self.compute(m, f_ref, f_ref_ddot)?;
@@ -442,6 +544,7 @@ impl Controller {
             index: self.state.sample,
             corrected: [0.0; 5],
             measurement: m,
+            replanning: None,
         })
     }
 
@@ -492,7 +595,13 @@ impl Controller {
             self.state.sample += 1;
             return Ok(pending.sample);
         }
-        let PendingSample { sample, e_f2, .. } = *pending;
+        if let Some(law) = &self.replanning {
+            let prepared = pending.replanning.clone().ok_or(StepError::InvalidState)?;
+            self.state.replanning = Some(law.commit(self.state.sample, prepared, tau1)?);
+            self.state.sample += 1;
+            return Ok(pending.sample);
+        }
+        let (sample, e_f2) = (pending.sample, pending.e_f2);
         let h = self.config.sample_time;
         // The new state is computed beside the old one and taken only if it is
         // finite, so that no sample, however hostile its inputs, poisons the
@@ -590,6 +699,19 @@ fn preview_error(e: PreviewError, schedule: &Schedule) -> ConfigError {
             "controller.variant",
             &format!("preview: {other}"),
             crate::interface::variant_index(Variant::Preview) as f64,
+        ),
+    }
+}
+
+/// Why the replanning variant cannot be built for this configuration, as the key
+/// of what to change.
+fn replanning_error(e: ReplanningError, schedule: &Schedule) -> ConfigError {
+    match e {
+        ReplanningError::Preview(e) => preview_error(e, schedule),
+        other => ConfigError::new(
+            "controller.variant",
+            &format!("replanning: {other}"),
+            crate::interface::variant_index(Variant::Replanning) as f64,
         ),
     }
 }

@@ -479,7 +479,7 @@ pub const DISCRETISATIONS: [(Discretisation, &str); 2] = [
 ];
 
 /// The values of the Integer parameter `variant`, by index, with their meaning.
-pub const VARIANTS: [(Variant, &str); 2] = [
+pub const VARIANTS: [(Variant, &str); 3] = [
     (
         Variant::Paper,
         "paper, the paper's cascade-ESO ADRC (the default)",
@@ -488,6 +488,12 @@ pub const VARIANTS: [(Variant, &str); 2] = [
         Variant::Preview,
         "preview, the stable inversion of the model along the schedule tracked by a TV-LQR, \
          after a probe that finds joint-2 viscous friction (docs/FRICTION.md; not the paper's)",
+    ),
+    (
+        Variant::Replanning,
+        "replanning, the preview family for joint-2 friction it is not told: a probe tells viscous \
+         from Coulomb friction, then the preview's tracker for b̂, or the plan through stick and slip \
+         for ĉ and a replan after every slip; needs torque_limit (docs/FRICTION.md; not the paper's)",
     ),
 ];
 
@@ -845,7 +851,10 @@ const COUNTS: [Parameter<Setup>; 4] = [
         },
         description: "Controller variant: 0 = paper, the paper's cascade-ESO ADRC (the default); \
                       1 = preview, the stable inversion of the model along the schedule tracked by a TV-LQR, \
-                      after a probe that finds joint-2 viscous friction (docs/FRICTION.md; not the paper's)",
+                      after a probe that finds joint-2 viscous friction (docs/FRICTION.md; not the paper's); \
+                      2 = replanning, the preview family for joint-2 friction it is not told: a probe tells viscous \
+                      from Coulomb friction, then the preview's tracker for b̂, or the plan through stick and slip \
+                      for ĉ and a replan after every slip; needs torque_limit (docs/FRICTION.md; not the paper's)",
         get: |s| Value::Integer(variant_index(s.config.variant)),
         set: |s, v| {
             s.config.variant = choice(&VARIANTS, "controller.variant", integer(v))?;

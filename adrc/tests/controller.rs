@@ -87,14 +87,14 @@ fn evaluate_does_not_advance_and_step_returns_the_same_sample() {
         theta1: FRAC_PI_2 + 0.1,
         theta2: -0.05,
     };
-    let before = *c.state();
+    let before = c.state().clone();
     let a = c.evaluate(m).unwrap();
     let b = c.evaluate(m).unwrap();
     assert_eq!(a, b);
-    assert_eq!(*c.state(), before);
+    assert_eq!(c.state().clone(), before);
     let s = c.step(m).unwrap();
     assert_eq!(s, a);
-    assert_ne!(*c.state(), before);
+    assert_ne!(c.state().clone(), before);
     assert_eq!(c.sample_index(), 1);
 }
 
@@ -108,7 +108,7 @@ fn non_finite_measurements_are_refused_and_change_nothing() {
         })
         .unwrap();
     }
-    let before = *c.state();
+    let before = c.state().clone();
     for (t1, t2) in [
         (f64::NAN, 0.0),
         (FRAC_PI_2, f64::INFINITY),
@@ -127,11 +127,11 @@ fn non_finite_measurements_are_refused_and_change_nothing() {
                 theta2: t2
             })
             .is_err());
-        assert_eq!(*c.state(), before);
+        assert_eq!(c.state().clone(), before);
     }
     let err = c.step_with_reference(upright(), f64::NAN, 0.0).unwrap_err();
     assert!(matches!(err, StepError::NonFiniteReference { .. }));
-    assert_eq!(*c.state(), before);
+    assert_eq!(c.state().clone(), before);
 }
 
 #[test]
@@ -175,15 +175,15 @@ fn state_round_trip_and_refusal() {
         })
         .unwrap();
     }
-    let saved = *a.state();
+    let saved = a.state().clone();
     let mut b = paper();
-    b.set_state(saved).unwrap();
+    b.set_state(saved.clone()).unwrap();
     let m = Measurement {
         theta1: FRAC_PI_2 + 0.3,
         theta2: -0.1,
     };
     assert_eq!(a.step(m).unwrap(), b.step(m).unwrap());
-    let mut bad = saved;
+    let mut bad = saved.clone();
     bad.eso[MAX_ESO_ORDER - 1] = 1.0; // beyond the ESO's order
     assert_eq!(b.set_state(bad), Err(StepError::InvalidState));
     bad = saved;
@@ -281,7 +281,7 @@ fn prepare_then_commit_is_step() {
         );
         assert_eq!(split.state(), stepped.state());
         if k == 100 {
-            let state = *split.state();
+            let state = split.state().clone();
             assert!(matches!(
                 split.commit(&pending),
                 Err(adrc::StepError::StaleSample { .. })

@@ -176,11 +176,11 @@ fn a_refused_sample_poisons_nothing() {
                             theta2: bad,
                         },
                     ] {
-                        let before = *hostile.state();
+                        let before = hostile.state().clone();
                         let err = hostile.step(m).unwrap_err();
                         assert!(format!("{err:?}").starts_with(want), "{m:?}: {err:?}");
                         assert!(hostile.evaluate(m).is_err());
-                        assert_eq!(*hostile.state(), before);
+                        assert_eq!(hostile.state().clone(), before);
                     }
                 }
             }

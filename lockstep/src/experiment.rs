@@ -186,6 +186,16 @@ impl ControllerLink for InProcess {
         check_sequence(k, self.0.sample_index(), "the controller")?;
         Ok(self.0.step(measurement)?)
     }
+
+    /// The replanning variant's friction path, estimates and replans; nothing
+    /// for the others.
+    fn report(&self) -> Vec<(String, String)> {
+        self.0
+            .state()
+            .replanning
+            .as_ref()
+            .map_or_else(Vec::new, |r| r.report())
+    }
 }
 
 /// One preview tracker on its own, told the friction it tracks with

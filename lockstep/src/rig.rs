@@ -270,8 +270,8 @@ mod tests {
             }
             assert_eq!(self.controller.sample_index(), k);
             let p = self.controller.prepare(m)?;
-            self.pending = Some(p);
             self.answer = (!(self.late)(k)).then_some(p.sample);
+            self.pending = Some(p);
             Ok(())
         }
 

@@ -414,7 +414,7 @@ impl Instance {
             theta1: request.theta1,
             theta2: request.theta2,
         };
-        let (controller, pending) = (&mut session.controller, session.pending);
+        let (controller, pending) = (&mut session.controller, session.pending.as_ref());
         let applied = request.applied_tau1;
         match catch_unwind(AssertUnwindSafe(|| advance_v2(controller, pending, applied, m))) {
             Ok(Ok(next)) => {
@@ -456,14 +456,14 @@ impl Instance {
 /// controller is put back as it was.
 fn advance_v2(
     controller: &mut Controller,
-    pending: Option<PendingSample>,
+    pending: Option<&PendingSample>,
     applied_tau1: f64,
     m: Measurement,
 ) -> Result<PendingSample, Refusal> {
-    let before = *controller.state();
+    let before = controller.state().clone();
     if let Some(p) = pending {
         controller
-            .commit_with_torque(&p, applied_tau1)
+            .commit_with_torque(p, applied_tau1)
             .map_err(Refusal::Step)?;
     }
     let refused = |controller: &mut Controller, why| {
@@ -1091,9 +1091,9 @@ mod tests {
                     theta2: m.1,
                 })
                 .unwrap();
-            pending_held = Some(p);
             let got = other.step_v2(&request_v2(other_id, k, m, applied_held), now);
             assert_eq!(got.tau1.to_bits(), p.sample.tau1.to_bits(), "sample {k}");
+            pending_held = Some(p);
             if k % 2 == 0 {
                 applied_held = got.tau1;
             }

@@ -1,6 +1,8 @@
 //! One conformance test: the paper's experiment (50 s, the two pushes on link 2)
 //! through every face of the controller gives the in-process trace to the bit,
-//! for each variant of the controller (the paper's, and `preview`):
+//! for each variant of the controller (the paper's, `preview` and `replanning`;
+//! `replanning` on a plant with joint-2 Coulomb friction, so that its plan through
+//! stick and slip and its replans go through every face):
 //!
 //! - in process ([`lockstep::InProcess`]);
 //! - the controller FMU through its C ABI ([`fmu_import::ControllerFmu`]);
@@ -27,13 +29,24 @@ use service::zenoh_config::ZenohOptions;
 use service::zenoh_server::ZenohServer;
 
 /// Every variant of the controller, each checked on every face.
-const VARIANTS: [Variant; 2] = [Variant::Paper, Variant::Preview];
+const VARIANTS: [Variant; 3] = [Variant::Paper, Variant::Preview, Variant::Replanning];
+
+/// The joint-2 Coulomb friction of the plant the replanning variant runs on (N·m):
+/// a row of the robustness suite's, on which it replans after slips.
+const REPLANNING_COULOMB2: f64 = 0.0152;
 
 /// The reference: the in-process run of the paper's experiment with the
-/// controller's `variant`.
+/// controller's `variant`. For `replanning`, the plant has the joint-2 Coulomb
+/// friction [`REPLANNING_COULOMB2`] (smoothed at 0.01 rad/s, as in the suite), and
+/// the controller the suite's torque limit, 5.5 N·m.
 fn reference(variant: Variant) -> (ExperimentConfig, Trace) {
     let mut config = ExperimentConfig::default();
     config.controller.variant = variant;
+    if variant == Variant::Replanning {
+        config.controller.torque_limit = Some(5.5);
+        config.plant.friction.coulomb[1] = REPLANNING_COULOMB2;
+        config.plant.friction.coulomb_velocity = 0.01;
+    }
     let controller = config.controller().unwrap();
     let trace = run(&config, &mut InProcess(controller)).unwrap().trace;
     assert_eq!(trace.rows.len(), 50_000);
@@ -96,12 +109,20 @@ fn the_controller_fmu() {
 }
 
 /// An instance initialised with its start values but the Integer parameters
-/// `integers` (by name).
-fn initialised(fmu: &std::sync::Arc<Fmu>, name: &str, integers: &[(&str, i32)]) -> Instance {
+/// `integers` and the Real parameters `reals` (by name).
+fn initialised(
+    fmu: &std::sync::Arc<Fmu>,
+    name: &str,
+    integers: &[(&str, i32)],
+    reals: &[(&str, f64)],
+) -> Instance {
     let mut i = fmu.instantiate(name, false).unwrap();
     for (variable, value) in integers {
         i.set_integer(&[fmu.integer_vr(variable).unwrap()], &[*value])
             .unwrap();
+    }
+    for (variable, value) in reals {
+        i.set_real(&[fmu.real_vr(variable).unwrap()], &[*value]).unwrap();
     }
     i.setup_experiment(0.0, None).unwrap();
     i.enter_initialization_mode().unwrap();
@@ -121,10 +142,17 @@ fn the_plant_fmu_and_the_controller_fmu_with(variant: Variant) {
     let (_c, controller_fmu) = unpacked(&fmu_models::controller::description());
     let (_p, plant_fmu) = unpacked(&fmu_models::plant::description());
     // Both at their start values (the paper's controller and plant), but the
-    // controller's variant.
+    // controller's variant, and for `replanning` the torque limit and the plant's
+    // friction.
     let index = adrc::interface::variant_index(variant);
-    let mut controller = initialised(&controller_fmu, "controller", &[("variant", index)]);
-    let mut plant = initialised(&plant_fmu, "plant", &[]);
+    let limit = [("torque_limit", config.controller.torque_limit.unwrap_or(0.0))];
+    let friction = config.plant.friction;
+    let joint2 = [
+        ("coulomb2", friction.coulomb[1]),
+        ("coulomb_velocity", friction.coulomb_velocity),
+    ];
+    let mut controller = initialised(&controller_fmu, "controller", &[("variant", index)], &limit);
+    let mut plant = initialised(&plant_fmu, "plant", &[], &joint2);
     let vr = |fmu: &Fmu, name: &str| fmu.real_vr(name).unwrap();
     let measured = MEASUREMENTS.map(|s| vr(&controller_fmu, s.name));
     let outputs: Vec<u32> = OUTPUTS.iter().map(|s| vr(&controller_fmu, s.name)).collect();

@@ -12,10 +12,12 @@
 //!   once the estimated δθ̇2 (the deviation of θ̇2 from the stuck plan's) exceeds
 //!   `slide` rad/s: the first sample past it is the free law's.
 
+use serde::{Deserialize, Serialize};
+
 use crate::model::{Friction, Pendubot, State};
 use crate::preview::{
-    stable_inversion, PlanError, Planner, PreviewError, PreviewLqr, PreviewTuning, Probe, TrackerSpec,
-    Tracking,
+    stable_inversion, Estimate, PlanError, Planner, PreviewError, PreviewLqr, PreviewTuning, Probe,
+    TrackerSpec,
 };
 use crate::{Linearization, Measurement, PhysicalParams, Sample, StepError};
 
@@ -33,17 +35,39 @@ pub enum GuessError {
     Model(#[from] crate::ModelError),
 }
 
-/// The probe tracked on a guess of joint 2, sample by sample (module docs).
+/// The probe tracked on a guess of joint 2, sample by sample (module docs). It
+/// runs on a [`ProbeState`] of its own ([`Self::step`]), or on one the caller keeps
+/// ([`Self::prepare`] and [`Self::advance`]: the replanning controller's).
 #[derive(Debug, Clone)]
 pub struct GuessedProbe {
     /// The free guess's law, which the stuck guess hands over to.
     free: PreviewLqr,
-    /// The law tracking now, its estimate and its next sample.
-    tracking: Tracking,
+    /// The guessed law (the free one's copy when the guess is free).
+    guessed: PreviewLqr,
     /// The δθ̇2 beyond which the stuck guess hands over (rad/s; 0: never).
     slide: f64,
-    /// The sample at which the stuck guess handed over, if it did.
-    handed: Option<u64>,
+    /// The state of [`Self::step`] and its next sample.
+    state: ProbeState,
+    sample: u64,
+}
+
+/// What changes from sample to sample in a [`GuessedProbe`]: the tracked law's
+/// estimate, and whether the stuck guess has handed over.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ProbeState {
+    /// x̂ of the next sample, a deviation from the tracked law's reference.
+    pub estimate: Estimate,
+    /// The sample at which the stuck guess handed over to the free guess's law,
+    /// if it has.
+    pub handed: Option<u64>,
+}
+
+impl ProbeState {
+    /// At rest on the reference, on the guessed law.
+    pub const INITIAL: Self = Self {
+        estimate: [0.0; 5],
+        handed: None,
+    };
 }
 
 impl GuessedProbe {
@@ -75,7 +99,7 @@ impl GuessedProbe {
             torque_limit: Some(limit),
             tuning: &PreviewTuning::heavy(),
         })?;
-        let tracker = if c_guess > 0.0 {
+        let guessed = if c_guess > 0.0 {
             let guessed = Friction {
                 coulomb: [0.0, c_guess],
                 ..smooth
@@ -98,52 +122,91 @@ impl GuessedProbe {
         };
         Ok(Self {
             free,
-            tracking: Tracking::new(tracker),
+            guessed,
             slide,
-            handed: None,
+            state: ProbeState::INITIAL,
+            sample: 0,
         })
     }
 
     /// The sample at which the stuck guess handed over to the free guess's law,
     /// if it has.
     pub fn handed(&self) -> Option<u64> {
-        self.handed
+        self.state.handed
     }
 
-    /// The tracked law's reference state at the next sample.
-    fn reference_state(&self) -> State {
-        let r = self.tracking.tracker.reference();
-        r.states[r.index(self.tracking.sample)]
+    /// The law that `state` tracks.
+    fn law(&self, state: &ProbeState) -> &PreviewLqr {
+        if state.handed.is_some() {
+            &self.free
+        } else {
+            &self.guessed
+        }
+    }
+
+    /// The law's reference state at sample `k` for `state`.
+    fn reference_state(&self, k: u64, state: &ProbeState) -> State {
+        let r = self.law(state).reference();
+        r.states[r.index(k)]
     }
 
     /// The reference's rates [θ̇1, θ̇2] at the next sample, as the preview feeds its
     /// viscous estimator.
     pub fn reference_rates(&self) -> [f64; 2] {
-        let x = self.reference_state();
+        let x = self.reference_state(self.sample, &self.state);
         [x[2], x[3]]
     }
 
     /// The next sample from the measured angles, handing over first if due.
     pub fn step(&mut self, m: Measurement) -> Result<Sample, StepError> {
-        let k = self.tracking.sample;
-        if self.slide > 0.0 && self.handed.is_none() && self.tracking.estimate[3].abs() > self.slide {
-            let estimate = self
-                .free
-                .translate(k, &self.tracking.estimate, &self.tracking.tracker);
-            self.tracking = Tracking {
-                tracker: self.free.clone(),
-                estimate,
-                sample: k,
-            };
-            self.handed = Some(k);
+        for (name, value) in [("theta1", m.theta1), ("theta2", m.theta2)] {
+            if !value.is_finite() {
+                return Err(StepError::NonFiniteMeasurement { name, value });
+            }
         }
-        self.tracking.step(m)
+        let k = self.sample;
+        let (sample, mut state, x_bar) = self.prepare(k, &self.state, m)?;
+        self.advance(k, &mut state, &x_bar, sample.tau1);
+        self.state = state;
+        self.sample += 1;
+        Ok(sample)
+    }
+
+    /// Sample `k`'s torque and signals for `state` from the measured angles, not
+    /// advanced: the state after the handover (if it is due), and the corrected
+    /// estimate x̄_k that [`Self::advance`] takes.
+    pub fn prepare(
+        &self,
+        k: u64,
+        state: &ProbeState,
+        m: Measurement,
+    ) -> Result<(Sample, ProbeState, Estimate), StepError> {
+        let mut state = *state;
+        if self.slide > 0.0 && state.handed.is_none() && state.estimate[3].abs() > self.slide {
+            state = ProbeState {
+                estimate: self.free.translate(k, &state.estimate, &self.guessed),
+                handed: Some(k),
+            };
+        }
+        let (sample, x_bar) = self.law(&state).prepare(k, &state.estimate, m)?;
+        Ok((sample, state, x_bar))
+    }
+
+    /// `state` advanced from sample `k`'s corrected estimate `x_bar` with the
+    /// torque `tau1` that drove the plant.
+    pub fn advance(&self, k: u64, state: &mut ProbeState, x_bar: &Estimate, tau1: f64) {
+        state.estimate = self.law(state).advance(k, x_bar, tau1);
     }
 
     /// The estimate of the next sample, absolute: [θ1, θ2, θ̇1, θ̇2, d1].
     pub fn absolute_estimate(&self) -> [f64; 5] {
-        let x = self.reference_state();
-        let e = self.tracking.estimate;
+        self.absolute_estimate_of(self.sample, &self.state)
+    }
+
+    /// `state`'s estimate of sample `k`, absolute: [θ1, θ2, θ̇1, θ̇2, d1].
+    pub fn absolute_estimate_of(&self, k: u64, state: &ProbeState) -> [f64; 5] {
+        let x = self.reference_state(k, state);
+        let e = state.estimate;
         [x[0] + e[0], x[1] + e[1], x[2] + e[2], x[3] + e[3], e[4]]
     }
 }

@@ -54,6 +54,7 @@
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
 
 use crate::{Betas, Schedule, Segment};
 
@@ -191,9 +192,10 @@ impl ViscousEstimator {
 
 /// The running state of [`CoulombEstimator`]: the last angles, and the sums over the
 /// windows taken so far. Zero ([`Default`]) at the start.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CoulombSums {
     /// The last angles [θ1, θ2], a ring indexed by the sample count.
+    #[serde(with = "ring")]
     angles: [[f64; 2]; COULOMB_HISTORY],
     /// Samples seen.
     samples: u64,
@@ -228,6 +230,35 @@ impl CoulombSums {
     /// The windows in which joint 2 slid, so far.
     pub fn windows(&self) -> u32 {
         self.windows
+    }
+
+    /// Whether every number is finite.
+    pub fn is_finite(&self) -> bool {
+        self.angles.iter().all(|a| a.iter().all(|v| v.is_finite()))
+            && self.normal.iter().chain(&self.rhs).all(|v| v.is_finite())
+    }
+}
+
+/// (De)serializes the ring of [`CoulombSums`] as a sequence of its length (serde
+/// derives arrays to 32 elements only).
+mod ring {
+    use serde::de::Error;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    use super::COULOMB_HISTORY;
+
+    type Ring = [[f64; 2]; COULOMB_HISTORY];
+
+    pub fn serialize<S: Serializer>(ring: &Ring, serializer: S) -> Result<S::Ok, S::Error> {
+        ring.as_slice().serialize(serializer)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(deserializer: D) -> Result<Ring, D::Error> {
+        let angles = Vec::<[f64; 2]>::deserialize(deserializer)?;
+        let n = angles.len();
+        angles
+            .try_into()
+            .map_err(|_| D::Error::invalid_length(n, &"the ring of the last angles"))
     }
 }
 

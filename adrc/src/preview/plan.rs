@@ -73,6 +73,7 @@
 use std::borrow::Cow;
 
 use nalgebra::{Matrix4, RowVector4, Vector4};
+use serde::{Deserialize, Serialize};
 
 use super::tracker::{state_weight, Reference};
 use crate::model::{rk4, rk4_jacobian, Pendubot, State};
@@ -148,7 +149,7 @@ pub enum PlanError {
 }
 
 /// A plan ([`Planner::plan`]).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Plan {
     /// The plan: states, torques and the schedule's f*; every state is the step of
     /// the one before (the reference's residual is 0).

@@ -52,16 +52,21 @@
 //! prediction keep the exact trigonometry.
 
 use std::f64::consts::FRAC_PI_2;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 
 use nalgebra::{DMatrix, DVector, Matrix1x4, Matrix4, SMatrix, Vector4};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-use super::guessed::{GuessError, GuessedProbe};
+use super::guessed::{GuessError, GuessedProbe, ProbeState};
 use super::identify::{CoulombEstimator, CoulombSums, Probe};
 use super::plan::{Plan, PlanError, PlanSearch, PlanTuning, Planner};
 use super::probing::{taken_viscous, viscous_weights, ProbingPreview};
 use super::tracker::{
-    hold, stable_inversion, state_weight, PreviewError, PreviewLqr, PreviewTuning, Reference, TrackerSpec,
+    hold, stable_inversion, state_weight, Estimate, PreviewError, PreviewLqr, PreviewTuning, Reference,
+    TrackerSpec,
 };
+use crate::finite::all_finite;
 use crate::model::{rk4, Friction, Pendubot, State, Trigonometry};
 use crate::riccati::{dare, kalman_gain};
 use crate::{Linearization, Measurement, PhysicalParams, Sample, Schedule, StepError};
@@ -164,68 +169,165 @@ pub enum ReplanningError {
     Riccati(&'static str),
 }
 
+/// Identifies the [`ReplanningLaw`] a [`Derived`] part was built by: a state's
+/// derived parts are taken only by the law that built them (or a clone of it), and
+/// built again by any other.
+static NEXT_LAW: AtomicU64 = AtomicU64::new(1);
+
+/// A part of a state that is derived from the rest of it (a tracker, the
+/// schedule's plan), shared by the state's copies. It is not serialized and it
+/// compares equal to any other: [`ReplanningLaw::accept`] derives it again where it
+/// is missing or another law's.
+#[derive(Debug)]
+struct Derived<T>(Option<(u64, Arc<T>)>);
+
+impl<T> Clone for Derived<T> {
+    fn clone(&self) -> Self {
+        Self(self.0.clone())
+    }
+}
+
+impl<T> PartialEq for Derived<T> {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl<T> Serialize for Derived<T> {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_unit()
+    }
+}
+
+impl<'de, T> Deserialize<'de> for Derived<T> {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        <()>::deserialize(deserializer).map(|()| Self(None))
+    }
+}
+
+impl<T> Derived<T> {
+    /// `x`, built by the law `law`.
+    fn new(law: u64, x: T) -> Self {
+        Self(Some((law, Arc::new(x))))
+    }
+
+    /// The part, if the law `law` built it.
+    fn of(&self, law: u64) -> Option<&T> {
+        self.0.as_ref().filter(|(by, _)| *by == law).map(|(_, x)| &**x)
+    }
+
+    /// The part (every state a law runs has passed [`ReplanningLaw::accept`]).
+    fn get(&self) -> Result<&T, StepError> {
+        self.0.as_ref().map(|(_, x)| &**x).ok_or(StepError::InvalidState)
+    }
+}
+
+/// (De)serializes an `Arc<T>` as the `T` it shares.
+mod shared {
+    use std::sync::Arc;
+
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<T: Serialize, S: Serializer>(x: &Arc<T>, serializer: S) -> Result<S::Ok, S::Error> {
+        (**x).serialize(serializer)
+    }
+
+    pub fn deserialize<'de, T: Deserialize<'de>, D: Deserializer<'de>>(
+        deserializer: D,
+    ) -> Result<Arc<T>, D::Error> {
+        T::deserialize(deserializer).map(Arc::new)
+    }
+}
+
+/// The joint-2 friction the probe decided on (module docs, 1 and 2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum TakenFriction {
+    /// Viscous, b̂ (N·m·s/rad): the preview's tracker for it, and no recovery.
+    Viscous(f64),
+    /// Coulomb, ĉ (N·m): the schedule's plan through stick and slip for it, and
+    /// the recoveries.
+    Coulomb(f64),
+}
+
+impl TakenFriction {
+    /// The model's friction: b̂ or ĉ on joint 2, smoothed at [`COULOMB_VELOCITY`].
+    pub fn friction(self) -> Friction {
+        let smooth = Friction {
+            coulomb_velocity: COULOMB_VELOCITY,
+            ..Friction::default()
+        };
+        match self {
+            Self::Viscous(b) => Friction {
+                viscous: [0.0, b],
+                ..smooth
+            },
+            Self::Coulomb(c) => Friction {
+                coulomb: [0.0, c],
+                ..smooth
+            },
+        }
+    }
+
+    /// Whether a slip starts a recovery.
+    fn recovers(self) -> bool {
+        matches!(self, Self::Coulomb(_))
+    }
+}
+
+/// What the taken friction makes of the schedule: the model told it, the
+/// schedule's tracker (of its plan, or the viscous path's inversion), whose
+/// reference ends at the final rest, and the gains of that rest.
+#[derive(Debug)]
+struct ScheduleLaw {
+    /// The model told the friction (exact trigonometry): the estimate's. The plans
+    /// use it with the sum identities.
+    told: Pendubot,
+    tracker: PreviewLqr,
+    gains: RestGains,
+}
+
+/// A replan: its plan from its handover sample on, and the tracker along it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Replan {
+    /// The sample the plan's first point is at (its handover).
+    origin: u64,
+    #[serde(with = "shared")]
+    plan: Arc<Plan>,
+    tracker: Derived<PreviewLqr>,
+}
+
 /// What a replan hands over at its handover sample.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 enum Handover {
     /// The tracker along the plan.
-    Plan(Box<PreviewLqr>),
+    Plan(Replan),
     /// The estimate had settled: the schedule's tracker takes over again.
     BackOnSchedule,
     /// The replan was refused or failed: the catch law takes over.
     Refused,
 }
 
-/// The phase of the run.
-#[derive(Debug, Clone)]
-enum Phase {
-    /// The probe, until its end.
-    Probing(Box<Probing>),
-    /// The schedule's plan and its recoveries.
-    Following(Box<Following>),
-}
-
-/// The probe and the estimate of c it feeds.
-#[derive(Debug, Clone)]
-struct Probing {
-    probe: GuessedProbe,
-    estimator: CoulombEstimator,
+/// The probe's part of the state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProbingState {
+    probe: ProbeState,
     sums: CoulombSums,
-}
-
-impl Probing {
-    /// (b̂, ĉ): viscous and Coulomb friction told apart by the same windows, with
-    /// an error of β2 as a third unknown from three windows, without it from two;
-    /// else all of it taken as Coulomb friction (0 without a window).
-    fn friction_estimate(&self) -> (f64, f64) {
-        let e = &self.estimator;
-        e.estimate_with_model_error(&self.sums)
-            .or_else(|| e.estimate_with_viscous(&self.sums))
-            .unwrap_or_else(|| (0.0, e.estimate(&self.sums).unwrap_or(0.0)))
-    }
 }
 
 /// A recovery: the sample it began at, and whether it follows a plan (the
 /// tracker's; `false`: the catch law holds).
 type Recovery = (u64, bool);
 
-/// Everything from the end of the probe on.
-#[derive(Debug, Clone)]
-struct Following {
-    /// The model told the friction estimated, ĉ or b̂ (exact trigonometry): the
-    /// estimate's. The plans use it with the sum identities.
-    told: Pendubot,
-    /// Whether a slip starts a recovery: ĉ reached [`ReplanningTuning::min_coulomb`].
-    recovers: bool,
-    /// The law tracking now, and the sample its reference starts at.
-    tracker: PreviewLqr,
-    origin: u64,
-    /// The schedule's tracker (of its plan, or the viscous path's inversion); its
-    /// reference ends at the final rest.
-    schedule_tracker: PreviewLqr,
-    /// The catch law's gain.
-    catch_gain: Matrix1x4<f64>,
-    /// The estimator's gain on [x; d1; d2].
-    estimator_gain: SMatrix<f64, 6, 2>,
+/// The state from the end of the probe on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FollowingState {
+    /// The sample the probe ended at (the schedule's tracker's first).
+    probe_end: u64,
+    taken: TakenFriction,
+    /// Derived from `taken`.
+    schedule: Derived<ScheduleLaw>,
+    /// The plan tracked now (`None`: the schedule's tracker).
+    replan: Option<Replan>,
     /// The estimate of the next sample, [θ1, θ2, θ̇1, θ̇2, d1, d2] (absolute).
     estimate: [f64; 6],
     recovery: Option<Recovery>,
@@ -236,9 +338,126 @@ struct Following {
     replans: u64,
 }
 
-/// The replanning controller (module docs), sample by sample.
+/// All that changes in the replanning controller from sample to sample, with the
+/// sample index (which the caller keeps). A copy is cheap: the plans and trackers
+/// in it are shared. Serialized, it keeps the plans and drops what is derived from
+/// them and from the friction estimate, which [`ReplanningLaw::accept`] builds
+/// again.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum ReplanningState {
+    /// The probe, until its end.
+    Probing(Box<ProbingState>),
+    /// The schedule's plan and its recoveries.
+    Following(Box<FollowingState>),
+}
+
+impl ReplanningState {
+    /// At sample 0, at the upright rest, before the probe.
+    pub fn initial() -> Self {
+        Self::Probing(Box::new(ProbingState {
+            probe: ProbeState::INITIAL,
+            sums: CoulombSums::default(),
+        }))
+    }
+
+    /// The sample at which the probe ended, once it has.
+    pub fn probe_end(&self) -> Option<u64> {
+        self.following().map(|f| f.probe_end)
+    }
+
+    /// The friction the probe decided on, once it has ended.
+    pub fn taken_friction(&self) -> Option<TakenFriction> {
+        self.following().map(|f| f.taken)
+    }
+
+    /// The estimate of the joint-2 Coulomb friction (N·m), once the probe has
+    /// ended (0 when the friction is taken as viscous).
+    pub fn coulomb_estimate(&self) -> Option<f64> {
+        self.taken_friction().map(|t| t.friction().coulomb[1])
+    }
+
+    /// The estimate of the joint-2 viscous friction (N·m·s/rad), once the probe
+    /// has ended (0 when the friction is taken as Coulomb friction).
+    pub fn viscous_estimate(&self) -> Option<f64> {
+        self.taken_friction().map(|t| t.friction().viscous[1])
+    }
+
+    /// Whether the friction was taken as Coulomb friction (the plan through stick
+    /// and slip, and its recoveries) rather than viscous, once the probe has ended.
+    pub fn takes_coulomb(&self) -> Option<bool> {
+        self.taken_friction().map(TakenFriction::recovers)
+    }
+
+    /// The replans decided so far, taken or refused.
+    pub fn replans(&self) -> u64 {
+        self.following().map_or(0, |f| f.replans)
+    }
+
+    /// The joint-1 torque disturbance estimated for the next sample (N·m; 0
+    /// during the probe).
+    pub fn disturbance_estimate(&self) -> f64 {
+        self.following().map_or(0.0, |f| f.estimate[4])
+    }
+
+    /// What the state says of the run, as `(name, value)` lines for a summary:
+    /// the friction path taken, ĉ, b̂ and the replans.
+    pub fn report(&self) -> Vec<(String, String)> {
+        let path = match self.takes_coulomb() {
+            None => "not yet decided",
+            Some(true) => "Coulomb (plan through stick and slip, replans)",
+            Some(false) => "viscous (preview tracker for b̂)",
+        };
+        vec![
+            ("joint-2 friction taken as".to_owned(), path.to_owned()),
+            (
+                "joint-2 Coulomb estimate".to_owned(),
+                self.coulomb_estimate()
+                    .map_or("none yet".to_owned(), |c| format!("{c:.5} N·m")),
+            ),
+            (
+                "joint-2 viscous estimate".to_owned(),
+                self.viscous_estimate()
+                    .map_or("none yet".to_owned(), |b| format!("{b:.5} N·m·s/rad")),
+            ),
+            ("replans".to_owned(), self.replans().to_string()),
+        ]
+    }
+
+    /// The handover sample of a replan decided and not yet handed over.
+    pub fn pending_handover(&self) -> Option<u64> {
+        self.following().and_then(|f| f.pending.as_ref().map(|(h, _)| *h))
+    }
+
+    /// Whether a replan's plan is tracked now (rather than the schedule's).
+    pub fn follows_replan(&self) -> bool {
+        self.following().is_some_and(|f| f.replan.is_some())
+    }
+
+    fn following(&self) -> Option<&FollowingState> {
+        match self {
+            Self::Probing(_) => None,
+            Self::Following(f) => Some(f),
+        }
+    }
+}
+
+/// A sample [`ReplanningLaw::prepare`] decided and did not advance: what
+/// [`ReplanningLaw::commit`] advances with the torque applied.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PreparedStep {
+    state: ReplanningState,
+    /// The probe's corrected estimate x̄_k (unused after the probe).
+    x_bar: Estimate,
+}
+
+/// The replanning controller (module docs): what is built from its configuration,
+/// which no sample changes. It runs on a [`ReplanningState`] the caller keeps, a
+/// sample in two halves ([`Self::prepare`], [`Self::commit`]), or as a
+/// [`Replanning`].
 #[derive(Debug, Clone)]
-pub struct Replanning {
+pub struct ReplanningLaw {
+    /// Which law built a state's derived parts ([`Derived`]).
+    id: u64,
     tuning: ReplanningTuning,
     params: PhysicalParams,
     schedule: Schedule,
@@ -250,11 +469,8 @@ pub struct Replanning {
     /// The frictionless stable inversion of the schedule: the schedule's plan's
     /// first trajectory, and its f*.
     inversion: Reference,
-    phase: Phase,
-    /// The index of the next sample.
-    sample: u64,
-    /// The sample the probe ended at (the schedule's tracker's first).
-    probe_end: Option<u64>,
+    probe: GuessedProbe,
+    estimator: CoulombEstimator,
     /// The settings' times in samples.
     counts: SampleCounts,
 }
@@ -274,29 +490,15 @@ struct SampleCounts {
     horizon: usize,
 }
 
-/// What a sample of [`Following`] needs of its [`Replanning`].
-#[derive(Debug, Clone, Copy)]
-struct Context<'a> {
-    tuning: &'a ReplanningTuning,
-    params: &'a PhysicalParams,
-    schedule: &'a Schedule,
-    sample_time: f64,
-    /// The reference's horizon (s).
-    horizon: f64,
-    torque_limit: f64,
-    c_f1: f64,
-    counts: SampleCounts,
-}
-
 /// The deviation of the first four of `x` from `from`.
 fn deviation(x: &[f64], from: &State) -> Vector4<f64> {
     Vector4::new(x[0] - from[0], x[1] - from[1], x[2] - from[2], x[3] - from[3])
 }
 
-impl Replanning {
+impl ReplanningLaw {
     /// The controller of `params` for `schedule` at `sample_time`, with the
-    /// command limit `torque_limit`, at sample 0 at the upright rest. The probe's
-    /// plan and the schedule's inversion are made here (a few hundred ms).
+    /// command limit `torque_limit`. The probe's plan and the schedule's inversion
+    /// are made here (a few hundred ms).
     pub fn new(
         params: &PhysicalParams,
         schedule: Schedule,
@@ -304,7 +506,7 @@ impl Replanning {
         torque_limit: f64,
         tuning: ReplanningTuning,
     ) -> Result<Self, ReplanningError> {
-        let horizon = ProbingPreview::check(&schedule, sample_time)?;
+        let horizon = Self::check(&schedule, sample_time)?;
         let smooth = Friction {
             coulomb_velocity: COULOMB_VELOCITY,
             ..Friction::default()
@@ -318,11 +520,6 @@ impl Replanning {
             sample_time,
             torque_limit,
         )?;
-        let probing = Probing {
-            probe,
-            estimator: CoulombEstimator::new(params.betas(), params.g, sample_time, COULOMB_VELOCITY),
-            sums: CoulombSums::default(),
-        };
         let c_f1 = Linearization::new(params)?.flat_theta1_coefficient();
         let samples = |t: f64| (t / sample_time).round();
         let counts = SampleCounts {
@@ -333,64 +530,26 @@ impl Replanning {
             horizon: samples(tuning.horizon) as usize,
         };
         Ok(Self {
+            id: NEXT_LAW.fetch_add(1, Ordering::Relaxed),
             tuning,
             params: *params,
+            estimator: CoulombEstimator::new(params.betas(), params.g, sample_time, COULOMB_VELOCITY),
             schedule,
             sample_time,
             torque_limit,
             c_f1,
             horizon,
             inversion,
-            phase: Phase::Probing(Box::new(probing)),
-            sample: 0,
-            probe_end: None,
+            probe,
             counts,
         })
     }
 
-    /// The index of the next sample.
-    pub fn sample_index(&self) -> u64 {
-        self.sample
-    }
-
-    /// The estimate of the joint-2 Coulomb friction (N·m), once the probe has
-    /// ended.
-    pub fn coulomb_estimate(&self) -> Option<f64> {
-        match &self.phase {
-            Phase::Probing(_) => None,
-            Phase::Following(f) => Some(f.told.friction().coulomb[1]),
-        }
-    }
-
-    /// The sample at which the probe ended, once it has.
-    pub fn probe_end(&self) -> Option<u64> {
-        self.probe_end
-    }
-
-    /// The estimate of the joint-2 viscous friction (N·m·s/rad), once the probe
-    /// has ended (0 when the friction is taken as Coulomb friction).
-    pub fn viscous_estimate(&self) -> Option<f64> {
-        match &self.phase {
-            Phase::Probing(_) => None,
-            Phase::Following(f) => Some(f.told.friction().viscous[1]),
-        }
-    }
-
-    /// Whether the friction was taken as Coulomb friction (the plan through stick
-    /// and slip, and its recoveries) rather than viscous, once the probe has ended.
-    pub fn takes_coulomb(&self) -> Option<bool> {
-        match &self.phase {
-            Phase::Probing(_) => None,
-            Phase::Following(f) => Some(f.recovers),
-        }
-    }
-
-    /// The replans decided so far, taken or refused.
-    pub fn replans(&self) -> u64 {
-        match &self.phase {
-            Phase::Probing(_) => 0,
-            Phase::Following(f) => f.replans,
-        }
+    /// Checks what [`Self::new`] can check without building anything (as
+    /// [`ProbingPreview::check`]: the schedule rests until the probe's takeover, and
+    /// its horizon is not too long). The reference's horizon (s).
+    pub fn check(schedule: &Schedule, sample_time: f64) -> Result<f64, PreviewError> {
+        ProbingPreview::check(schedule, sample_time)
     }
 
     /// The schedule's f* at sample `k`.
@@ -399,141 +558,327 @@ impl Replanning {
         flat[(k as usize).min(flat.len() - 1)]
     }
 
-    /// One sample: τ_k from the measured angles.
-    pub fn step(&mut self, m: Measurement) -> Result<Sample, StepError> {
+    /// Sample `k`'s torque and signals for `state` from the measured angles, and
+    /// what [`Self::commit`] advances: the probe's end, a slip, a replan and a
+    /// handover are decided here. Nothing is changed; on error there is nothing to
+    /// commit.
+    pub fn prepare(
+        &self,
+        k: u64,
+        state: &ReplanningState,
+        m: Measurement,
+    ) -> Result<(Sample, PreparedStep), StepError> {
         for (name, value) in [("theta1", m.theta1), ("theta2", m.theta2)] {
             if !value.is_finite() {
                 return Err(StepError::NonFiniteMeasurement { name, value });
             }
         }
-        let k = self.sample;
-        if let Phase::Probing(p) = &self.phase {
+        let mut state = state.clone();
+        if let ReplanningState::Probing(p) = &state {
             let SampleCounts {
                 takeover, probe_cut, ..
             } = self.counts;
-            let ended = k >= takeover || p.probe.handed().is_some_and(|handed| k >= handed + probe_cut);
+            let ended = k >= takeover || p.probe.handed.is_some_and(|handed| k >= handed + probe_cut);
             if ended {
-                let following = self.following(p).map_err(|_| StepError::NoPlan)?;
-                self.phase = Phase::Following(Box::new(following));
-                self.probe_end = Some(k);
+                let following = self.following(k, p).map_err(|_| StepError::NoPlan)?;
+                state = ReplanningState::Following(Box::new(following));
             }
         }
-        let context = Context {
-            tuning: &self.tuning,
-            params: &self.params,
-            schedule: &self.schedule,
-            sample_time: self.sample_time,
-            horizon: self.horizon,
-            torque_limit: self.torque_limit,
-            c_f1: self.c_f1,
-            counts: self.counts,
-        };
-        let tau1 = match &mut self.phase {
-            Phase::Probing(p) => {
-                p.estimator.update(&mut p.sums, m.theta1, m.theta2);
-                p.probe.step(m)?.tau1
+        let (tau1, x_bar) = match &mut state {
+            ReplanningState::Probing(p) => {
+                self.estimator.update(&mut p.sums, m.theta1, m.theta2);
+                let (sample, probe, x_bar) = self.probe.prepare(k, &p.probe, m)?;
+                p.probe = probe;
+                (sample.tau1, x_bar)
             }
-            Phase::Following(f) => f.step(k, m, &context)?,
+            ReplanningState::Following(f) => (f.decide(k, m, self)?, [0.0; 5]),
         };
         if !tau1.is_finite() {
             return Err(StepError::NonFiniteTorque);
         }
-        self.sample += 1;
         let flat_output = self.c_f1 * (m.theta1 - FRAC_PI_2) + m.theta2;
         let flat_reference = self.flat_reference(k);
-        let disturbance_estimate = match &self.phase {
-            Phase::Following(f) => f.estimate[4],
-            Phase::Probing(_) => 0.0,
-        };
-        Ok(Sample {
+        let sample = Sample {
             tau1,
             flat_output,
             flat_reference,
             tracking_error: flat_output - flat_reference,
-            disturbance_estimate,
-        })
+            disturbance_estimate: state.disturbance_estimate(),
+        };
+        Ok((sample, PreparedStep { state, x_bar }))
     }
 
-    /// The end of the probe: (b̂, ĉ), and for a Coulomb friction the schedule's
-    /// plan for ĉ and its tracker, else the preview tracker for b̂; the catch law
-    /// and the estimator.
-    fn following(&self, p: &Probing) -> Result<Following, ReplanningError> {
-        let (ts, limit, c_f1) = (self.sample_time, self.torque_limit, self.c_f1);
-        let c_alone = p.estimator.estimate(&p.sums).unwrap_or(0.0).max(0.0);
-        let (b_joint, c_joint) = p.friction_estimate();
-        let coulomb = c_joint >= self.tuning.min_coulomb;
-        let smooth = Friction {
-            coulomb_velocity: COULOMB_VELOCITY,
-            ..Friction::default()
+    /// The state of sample `k` + 1: `prepared` (sample `k`'s) advanced with the
+    /// torque `tau1` that drove the plant over the sample. Refused if the state it
+    /// gives is not finite.
+    pub fn commit(&self, k: u64, prepared: PreparedStep, tau1: f64) -> Result<ReplanningState, StepError> {
+        let PreparedStep { mut state, x_bar } = prepared;
+        let finite = match &mut state {
+            ReplanningState::Probing(p) => {
+                self.probe.advance(k, &mut p.probe, &x_bar, tau1);
+                all_finite(&p.probe.estimate)
+            }
+            ReplanningState::Following(f) => {
+                f.predict(tau1, self)?;
+                all_finite(&f.estimate)
+            }
         };
-        let frictionless = Pendubot::new(&self.params, smooth);
-        let spec = |friction, tuning| TrackerSpec {
+        if !finite {
+            return Err(StepError::NonFiniteState);
+        }
+        Ok(state)
+    }
+
+    /// `state`, taken at sample `k` (by this controller, another or a
+    /// deserialization), checked and with every part derived from it that is
+    /// missing or another law's built again: the schedule's tracker (for a
+    /// Coulomb friction its plan, about a second), and a tracker for each plan.
+    /// `InvalidState` if a number is not finite, an estimate or a time is out of
+    /// place, or a plan is malformed.
+    pub fn accept(&self, k: u64, state: ReplanningState) -> Result<ReplanningState, StepError> {
+        let invalid = StepError::InvalidState;
+        match state {
+            ReplanningState::Probing(p) => {
+                let takeover = self.counts.takeover;
+                let handed = p.probe.handed.is_none_or(|h| h <= k && h <= takeover);
+                let fine = all_finite(&p.probe.estimate) && p.sums.is_finite() && handed && k <= takeover;
+                fine.then_some(ReplanningState::Probing(p)).ok_or(invalid)
+            }
+            ReplanningState::Following(mut f) => {
+                let value = match f.taken {
+                    TakenFriction::Viscous(b) | TakenFriction::Coulomb(b) => b,
+                };
+                let in_place = (0.0..=LARGEST_FRICTION).contains(&value)
+                    && all_finite(&f.estimate)
+                    && f.probe_end <= k
+                    && f.recovery.is_none_or(|(since, _)| since <= k)
+                    && f.pending.as_ref().is_none_or(|(h, _)| *h > k)
+                    && f.replan.as_ref().is_none_or(|r| r.origin <= k);
+                if !in_place {
+                    return Err(invalid);
+                }
+                if f.schedule.of(self.id).is_none() {
+                    let law = self.schedule_law(f.taken).map_err(|_| StepError::NoPlan)?;
+                    f.schedule = Derived::new(self.id, law);
+                }
+                let told = *f.schedule.get()?.told.friction();
+                if let Some(replan) = f.replan.as_mut() {
+                    self.rebuild(replan, told)?;
+                }
+                if let Some((handover, Handover::Plan(replan))) = f.pending.as_mut() {
+                    if replan.origin != *handover {
+                        return Err(invalid);
+                    }
+                    self.rebuild(replan, told)?;
+                }
+                Ok(ReplanningState::Following(f))
+            }
+        }
+    }
+
+    /// The tracker of `replan` built again from its plan, if it is missing or
+    /// another law's; `InvalidState` for a plan it cannot track.
+    fn rebuild(&self, replan: &mut Replan, friction: Friction) -> Result<(), StepError> {
+        if replan.tracker.of(self.id).is_some() {
+            return Ok(());
+        }
+        let plan = &*replan.plan;
+        let points = plan.reference.states.len();
+        let well_formed = points >= 2
+            && plan.reference.torques.len() == points
+            && plan.reference.flat.len() == points
+            && plan.steps.len() == points
+            && plan.reference.states.iter().all(all_finite)
+            && plan
+                .reference
+                .torques
+                .iter()
+                .chain(&plan.reference.flat)
+                .all(|v| v.is_finite())
+            && plan
+                .steps
+                .iter()
+                .all(|(a, b)| a.iter().chain(b.iter()).all(|v| v.is_finite()));
+        if !well_formed {
+            return Err(StepError::InvalidState);
+        }
+        let tuning = PreviewTuning::default();
+        let tracker = PreviewLqr::along(&self.spec(friction, &tuning), plan.clone())
+            .map_err(|_| StepError::InvalidState)?;
+        replan.tracker = Derived::new(self.id, tracker);
+        Ok(())
+    }
+
+    /// The tracker specification of this controller with `friction` and `tuning`.
+    fn spec<'a>(&'a self, friction: Friction, tuning: &'a PreviewTuning) -> TrackerSpec<'a> {
+        TrackerSpec {
             model: &self.params,
             friction,
             schedule: &self.schedule,
-            sample_time: ts,
+            sample_time: self.sample_time,
             horizon: self.horizon,
-            torque_limit: Some(limit),
+            torque_limit: Some(self.torque_limit),
             tuning,
-        };
-        let tuning = PreviewTuning::default();
-        let (friction, tracker) = if coulomb {
-            // ĉ alone, the plan through stick and slip for it, and its tracker.
-            let friction = Friction {
-                coulomb: [0.0, c_alone],
-                ..smooth
-            };
-            let told = Pendubot::new(&self.params, friction);
-            let planned_on = told.with_trigonometry(Trigonometry::SumIdentities);
-            let mut planner = Planner::new(&planned_on, c_f1, ts, Some(limit));
-            planner.tuning.stride = self.tuning.schedule_stride;
-            planner.tuning.tolerance = self.tuning.schedule_tolerance;
-            // A plan of coarse steps whose rollout diverges: the plan of every sample.
-            let plan = match planner.plan(&self.inversion) {
-                Ok(plan) => plan,
-                Err(_) => {
-                    planner.tuning.stride = 1;
-                    planner.plan(&self.inversion)?
-                }
-            };
-            let mut tracker_tuning = tuning;
-            tracker_tuning.q[3] = self.tuning.q_rate2;
-            let tracker = PreviewLqr::along(&spec(friction, &tracker_tuning), plan)?;
-            (friction, tracker)
+        }
+    }
+
+    /// The end of the probe at sample `k`: (b̂, ĉ), the friction taken, what it
+    /// makes of the schedule, and the estimate handed on from the probe's.
+    fn following(&self, k: u64, p: &ProbingState) -> Result<FollowingState, ReplanningError> {
+        let e = &self.estimator;
+        let c_alone = e.estimate(&p.sums).unwrap_or(0.0).max(0.0);
+        // Viscous and Coulomb friction told apart by the same windows, with an
+        // error of β2 as a third unknown from three windows, without it from two;
+        // else all of it taken as Coulomb friction (0 without a window).
+        let (b_joint, c_joint) = e
+            .estimate_with_model_error(&p.sums)
+            .or_else(|| e.estimate_with_viscous(&p.sums))
+            .unwrap_or_else(|| (0.0, e.estimate(&p.sums).unwrap_or(0.0)));
+        let taken = if c_joint >= self.tuning.min_coulomb {
+            // ĉ alone, for the plan through stick and slip.
+            TakenFriction::Coulomb(c_alone)
         } else {
+            TakenFriction::Viscous(taken_viscous(b_joint))
+        };
+        let schedule = self.schedule_law(taken)?;
+        let x = self.probe.absolute_estimate_of(k, &p.probe);
+        Ok(FollowingState {
+            probe_end: k,
+            taken,
+            schedule: Derived::new(self.id, schedule),
+            replan: None,
+            estimate: [x[0], x[1], x[2], x[3], x[4], 0.0],
+            recovery: None,
+            pending: None,
+            replans: 0,
+        })
+    }
+
+    /// What `taken` makes of the schedule: for a Coulomb friction the schedule's
+    /// plan for it and its tracker, else the preview tracker for b̂; the catch law
+    /// and the estimator.
+    fn schedule_law(&self, taken: TakenFriction) -> Result<ScheduleLaw, ReplanningError> {
+        let (ts, limit, c_f1) = (self.sample_time, self.torque_limit, self.c_f1);
+        let friction = taken.friction();
+        let told = Pendubot::new(&self.params, friction);
+        let tracker = match taken {
+            TakenFriction::Coulomb(_) => {
+                let planned_on = told.with_trigonometry(Trigonometry::SumIdentities);
+                let mut planner = Planner::new(&planned_on, c_f1, ts, Some(limit));
+                planner.tuning.stride = self.tuning.schedule_stride;
+                planner.tuning.tolerance = self.tuning.schedule_tolerance;
+                // A plan of coarse steps whose rollout diverges: the plan of every sample.
+                let plan = match planner.plan(&self.inversion) {
+                    Ok(plan) => plan,
+                    Err(_) => {
+                        planner.tuning.stride = 1;
+                        planner.plan(&self.inversion)?
+                    }
+                };
+                let mut tuning = PreviewTuning::default();
+                tuning.q[3] = self.tuning.q_rate2;
+                PreviewLqr::along(&self.spec(friction, &tuning), plan)?
+            }
             // The preview's tracker for b̂ (`super::probing`): the stable inversion
             // with b̂, and its weights for b̂.
-            let b = taken_viscous(b_joint);
-            let friction = Friction {
-                viscous: [0.0, b],
-                ..smooth
-            };
-            let tracker = PreviewLqr::new(&spec(friction, &viscous_weights(b)))?;
-            (friction, tracker)
+            TakenFriction::Viscous(b) => PreviewLqr::new(&self.spec(friction, &viscous_weights(b)))?,
         };
         let r = tracker.reference();
         let (rest, rest_tau) = (
             *r.states.last().expect("a reference"),
             *r.torques.last().expect("a reference"),
         );
-        let RestGains {
-            catch: catch_gain,
-            estimator: estimator_gain,
-        } = RestGains::new(&frictionless, &rest, rest_tau, self.tuning.q_push, c_f1, ts)?;
-        let e = p.probe.absolute_estimate();
-        Ok(Following {
-            told: Pendubot::new(&self.params, friction),
-            recovers: coulomb,
-            schedule_tracker: tracker.clone(),
-            tracker,
-            origin: 0,
-            catch_gain,
-            estimator_gain,
-            estimate: [e[0], e[1], e[2], e[3], e[4], 0.0],
-            recovery: None,
-            pending: None,
-            replans: 0,
+        let smooth = Friction {
+            coulomb_velocity: COULOMB_VELOCITY,
+            ..Friction::default()
+        };
+        let frictionless = Pendubot::new(&self.params, smooth);
+        let gains = RestGains::new(&frictionless, &rest, rest_tau, self.tuning.q_push, c_f1, ts)?;
+        Ok(ScheduleLaw { told, tracker, gains })
+    }
+}
+
+/// The largest friction estimate a state may carry (N·m, N·m·s/rad): far beyond
+/// the suite's and a real joint's.
+const LARGEST_FRICTION: f64 = 10.0;
+
+/// The replanning controller on a state of its own: [`ReplanningLaw`] sample by
+/// sample.
+#[derive(Debug, Clone)]
+pub struct Replanning {
+    law: Arc<ReplanningLaw>,
+    state: ReplanningState,
+    /// The index of the next sample.
+    sample: u64,
+}
+
+impl Replanning {
+    /// [`ReplanningLaw::new`], at sample 0 at the upright rest.
+    pub fn new(
+        params: &PhysicalParams,
+        schedule: Schedule,
+        sample_time: f64,
+        torque_limit: f64,
+        tuning: ReplanningTuning,
+    ) -> Result<Self, ReplanningError> {
+        Ok(Self {
+            law: Arc::new(ReplanningLaw::new(
+                params,
+                schedule,
+                sample_time,
+                torque_limit,
+                tuning,
+            )?),
+            state: ReplanningState::initial(),
+            sample: 0,
         })
+    }
+
+    /// The index of the next sample.
+    pub fn sample_index(&self) -> u64 {
+        self.sample
+    }
+
+    /// The state.
+    pub fn state(&self) -> &ReplanningState {
+        &self.state
+    }
+
+    /// The estimate of the joint-2 Coulomb friction (N·m), once the probe has
+    /// ended.
+    pub fn coulomb_estimate(&self) -> Option<f64> {
+        self.state.coulomb_estimate()
+    }
+
+    /// The sample at which the probe ended, once it has.
+    pub fn probe_end(&self) -> Option<u64> {
+        self.state.probe_end()
+    }
+
+    /// The estimate of the joint-2 viscous friction (N·m·s/rad), once the probe
+    /// has ended (0 when the friction is taken as Coulomb friction).
+    pub fn viscous_estimate(&self) -> Option<f64> {
+        self.state.viscous_estimate()
+    }
+
+    /// Whether the friction was taken as Coulomb friction, once the probe has
+    /// ended.
+    pub fn takes_coulomb(&self) -> Option<bool> {
+        self.state.takes_coulomb()
+    }
+
+    /// The replans decided so far, taken or refused.
+    pub fn replans(&self) -> u64 {
+        self.state.replans()
+    }
+
+    /// One sample: τ_k from the measured angles. On error nothing changes.
+    pub fn step(&mut self, m: Measurement) -> Result<Sample, StepError> {
+        let k = self.sample;
+        let (sample, prepared) = self.law.prepare(k, &self.state, m)?;
+        self.state = self.law.commit(k, prepared, sample.tau1)?;
+        self.sample += 1;
+        Ok(sample)
     }
 }
 
@@ -612,10 +957,18 @@ impl RestGains {
     }
 }
 
-impl Following {
+impl FollowingState {
+    /// The law tracking now and the sample its reference starts at.
+    fn tracker(&self) -> Result<(&PreviewLqr, u64), StepError> {
+        match &self.replan {
+            Some(replan) => Ok((replan.tracker.get()?, replan.origin)),
+            None => Ok((&self.schedule.get()?.tracker, 0)),
+        }
+    }
+
     /// The final rest and its torque: the schedule's reference's last point.
-    fn rest(&self) -> (&State, f64) {
-        let r = self.schedule_tracker.reference();
+    fn rest(schedule: &ScheduleLaw) -> (&State, f64) {
+        let r = schedule.tracker.reference();
         (
             r.states.last().expect("a reference"),
             *r.torques.last().expect("a reference"),
@@ -623,92 +976,115 @@ impl Following {
     }
 
     /// The catch law at the absolute estimate `x` with the joint-1 disturbance `d1`.
-    fn catch_law(&self, x: &[f64], d1: f64, limit: f64) -> f64 {
-        let (rest, rest_tau) = self.rest();
-        (rest_tau - (self.catch_gain * deviation(x, rest))[0] - d1).clamp(-limit, limit)
+    fn catch_law(schedule: &ScheduleLaw, x: &[f64], d1: f64, limit: f64) -> f64 {
+        let (rest, rest_tau) = Self::rest(schedule);
+        (rest_tau - (schedule.gains.catch * deviation(x, rest))[0] - d1).clamp(-limit, limit)
     }
 
-    /// Sample `k`'s torque from the measurement `m`, the recovery decided and
-    /// handed over, and the estimate advanced.
-    fn step(&mut self, k: u64, m: Measurement, context: &Context) -> Result<f64, StepError> {
-        let (ts, limit) = (context.sample_time, context.torque_limit);
+    /// Sample `k`'s torque from the measurement `m`: the estimate corrected, the
+    /// recovery decided and handed over.
+    fn decide(&mut self, k: u64, m: Measurement, law: &ReplanningLaw) -> Result<f64, StepError> {
+        let limit = law.torque_limit;
+        let schedule = Arc::clone(
+            self.schedule
+                .0
+                .as_ref()
+                .map(|(_, s)| s)
+                .ok_or(StepError::InvalidState)?,
+        );
+        let gain = &schedule.gains.estimator;
         let innovation = [m.theta1 - self.estimate[0], m.theta2 - self.estimate[1]];
         for (i, e) in self.estimate.iter_mut().enumerate() {
-            *e += self.estimator_gain[(i, 0)] * innovation[0] + self.estimator_gain[(i, 1)] * innovation[1];
+            *e += gain[(i, 0)] * innovation[0] + gain[(i, 1)] * innovation[1];
         }
         let d1 = self.estimate[4];
-        let mut tau = tracked_torque(&self.tracker, k - self.origin, &self.estimate, d1)?;
-        let reference = self.tracker.reference();
-        let rate2_off = self.estimate[3] - reference.states[reference.index(k - self.origin)][3];
-        if self.recovery.is_none() && rate2_off.abs() > context.tuning.slip && self.recovers {
+        let (tracker, origin) = self.tracker()?;
+        let mut tau = tracked_torque(tracker, k - origin, &self.estimate, d1)?;
+        let reference = tracker.reference();
+        let rate2_off = self.estimate[3] - reference.states[reference.index(k - origin)][3];
+        if self.recovery.is_none() && rate2_off.abs() > law.tuning.slip && self.taken.recovers() {
             self.recovery = Some((k, false));
         }
-        let every = context.counts.every;
+        let every = law.counts.every;
         if let Some((since, following_plan)) = self.recovery {
             // Until the first plan of the recovery, the catch law.
             let catching = !following_plan;
             if catching {
-                tau = self.catch_law(&self.estimate, d1, limit);
+                tau = Self::catch_law(&schedule, &self.estimate, d1, limit);
             }
             let elapsed = k - since;
             let due = catching || (every > 0 && elapsed % every == 0);
             if due && self.pending.is_none() {
-                let handover = self.replan(k, tau, catching, context);
+                let handover = self.replan(k, tau, catching, &schedule, law)?;
                 self.pending = Some(handover);
                 self.replans += 1;
             }
         }
         // What is due at the next sample takes over there.
         match self.pending.take_if(|(h, _)| *h == k + 1) {
-            Some((handover, Handover::Plan(follower))) => {
+            Some((handover, Handover::Plan(replan))) => {
                 let since = self.recovery.map_or(handover, |(since, _)| since);
                 self.recovery = Some((since, true));
-                self.tracker = *follower;
-                self.origin = handover;
+                self.replan = Some(replan);
             }
             Some((_, Handover::BackOnSchedule)) => {
                 self.recovery = None;
-                self.tracker = self.schedule_tracker.clone();
-                self.origin = 0;
+                self.replan = None;
             }
             Some((_, Handover::Refused)) => {
                 self.recovery = self.recovery.map(|(since, _)| (since, false));
             }
             None => {}
         }
+        Ok(tau)
+    }
+
+    /// The estimate of the next sample: the corrected one predicted by the told
+    /// model under the torque `tau1` that drove the plant.
+    fn predict(&mut self, tau1: f64, law: &ReplanningLaw) -> Result<(), StepError> {
+        let told = &self.schedule.get()?.told;
         let e = &self.estimate;
         let mut predicted = [e[0], e[1], e[2], e[3]];
-        rk4(&self.told, &mut predicted, tau + e[4], e[5], ts, 2);
+        rk4(told, &mut predicted, tau1 + e[4], e[5], law.sample_time, 2);
         self.estimate = [predicted[0], predicted[1], predicted[2], predicted[3], e[4], e[5]];
-        Ok(tau)
+        Ok(())
     }
 
     /// The replan decided at sample `k`, whose current torque is `tau` (the catch
     /// law's when `catching`): its handover sample and what it hands over.
-    fn replan(&self, k: u64, tau: f64, catching: bool, context: &Context) -> (u64, Handover) {
-        let (ts, limit, tuning) = (context.sample_time, context.torque_limit, context.tuning);
+    fn replan(
+        &self,
+        k: u64,
+        tau: f64,
+        catching: bool,
+        schedule: &ScheduleLaw,
+        law: &ReplanningLaw,
+    ) -> Result<(u64, Handover), StepError> {
+        let (ts, limit, tuning) = (law.sample_time, law.torque_limit, &law.tuning);
+        let told = &schedule.told;
+        let (tracker, origin) = self.tracker()?;
         let e = &self.estimate;
         // The state at the handover, predicted under the current law.
-        let handover = k + context.counts.latency;
+        let handover = k + law.counts.latency;
         let mut start = [e[0], e[1], e[2], e[3]];
-        rk4(&self.told, &mut start, tau + e[4], e[5], ts, 2);
+        rk4(told, &mut start, tau + e[4], e[5], ts, 2);
         for j in k + 1..handover {
             let u = if catching {
-                self.catch_law(&start, e[4], limit)
+                Self::catch_law(schedule, &start, e[4], limit)
             } else {
-                tracked_torque(&self.tracker, j - self.origin, &start, e[4]).unwrap_or(0.0)
+                tracked_torque(tracker, j - origin, &start, e[4]).unwrap_or(0.0)
             };
-            rk4(&self.told, &mut start, u + e[4], e[5], ts, 2);
+            rk4(told, &mut start, u + e[4], e[5], ts, 2);
         }
-        let planned_on = self.told.with_trigonometry(Trigonometry::SumIdentities);
+        let planned_on = told.with_trigonometry(Trigonometry::SumIdentities);
         let planner = Planner {
             joint2_torque: e[5],
             tuning: tuning.recovery,
-            ..Planner::new(&planned_on, context.c_f1, ts, Some(limit))
+            ..Planner::new(&planned_on, law.c_f1, ts, Some(limit))
         };
-        let n = context.counts.horizon;
+        let n = law.counts.horizon;
         // The target: the schedule's plan from the handover on.
-        let schedule_ref = self.schedule_tracker.reference();
+        let schedule_ref = schedule.tracker.reference();
         let at = |i: usize| schedule_ref.index(handover + i as u64);
         let target = Reference {
             states: (0..=n).map(|i| schedule_ref.states[at(i)]).collect(),
@@ -724,16 +1100,16 @@ impl Following {
         };
         let mut z = start;
         for _ in 0..n {
-            let u = self.catch_law(&z, 0.0, limit);
-            rk4(&self.told, &mut z, u, 0.0, ts, 2);
+            let u = Self::catch_law(schedule, &z, 0.0, limit);
+            rk4(told, &mut z, u, 0.0, ts, 2);
             cold.states.push(z);
             cold.torques.push(u);
         }
-        cold.torques.push(self.rest().1);
+        cold.torques.push(Self::rest(schedule).1);
         // The remainder of the plan followed now, its end held.
         let warm = (!catching).then(|| {
-            let last = self.tracker.reference();
-            let j = (handover - self.origin) as usize;
+            let last = tracker.reference();
+            let j = (handover - origin) as usize;
             let at = |i: usize| (j + i).min(last.states.len() - 1);
             let mut warm = Reference {
                 states: vec![start],
@@ -757,25 +1133,26 @@ impl Following {
             .ok()
             .filter(|p| p.max_defect <= tuning.max_defect);
         let Some(plan) = planned else {
-            return (handover, Handover::Refused);
+            return Ok((handover, Handover::Refused));
         };
         let settled = deviation(e, &schedule_ref.states[schedule_ref.index(k)]).amax() < SETTLED;
         if settled {
-            return (handover, Handover::BackOnSchedule);
+            return Ok((handover, Handover::BackOnSchedule));
         }
-        let spec = TrackerSpec {
-            model: context.params,
-            friction: *self.told.friction(),
-            schedule: context.schedule,
-            sample_time: ts,
-            horizon: context.horizon,
-            torque_limit: Some(limit),
-            tuning: &PreviewTuning::default(),
-        };
-        match PreviewLqr::along(&spec, plan) {
-            Ok(follower) => (handover, Handover::Plan(Box::new(follower))),
-            Err(_) => (handover, Handover::Refused),
-        }
+        let weights = PreviewTuning::default();
+        Ok(
+            match PreviewLqr::along(&law.spec(*told.friction(), &weights), plan.clone()) {
+                Ok(follower) => (
+                    handover,
+                    Handover::Plan(Replan {
+                        origin: handover,
+                        plan: Arc::new(plan),
+                        tracker: Derived::new(law.id, follower),
+                    }),
+                ),
+                Err(_) => (handover, Handover::Refused),
+            },
+        )
     }
 }
 

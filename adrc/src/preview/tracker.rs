@@ -66,6 +66,7 @@
 use std::f64::consts::FRAC_PI_2;
 
 use nalgebra::{DMatrix, Matrix2x4, Matrix4, RowVector4, SMatrix, SVector, Vector2, Vector4};
+use serde::{Deserialize, Serialize};
 
 use super::plan::Plan;
 use crate::model::{Friction, Pendubot, State};
@@ -165,7 +166,7 @@ pub enum PreviewError {
 
 /// The reference of the stable inversion at the sample instants t_k = k T_s,
 /// k = 0..=N.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Reference {
     /// x*_k = [θ1, θ2, θ̇1, θ̇2] (rad, rad/s).
     pub states: Vec<State>,

@@ -303,8 +303,9 @@ fn inputs(values: &Values) -> (Measurement, f64, f64) {
 
 impl Model for AdrcModel {
     type State = Option<ControllerState>;
-    /// 2: the controller state carries the preview variant's part.
-    const STATE_VERSION: u32 = 2;
+    /// 3: the controller state carries the replanning variant's part (2: the
+    /// preview variant's).
+    const STATE_VERSION: u32 = 3;
 
     fn description() -> ModelDescription {
         description()
@@ -316,12 +317,13 @@ impl Model for AdrcModel {
 
     fn initialize(&mut self, values: &Values) -> Result<(), ModelError> {
         let (config, schedule, external_reference) = config_from(values)?;
-        if external_reference && config.variant == Variant::Preview {
-            return Err(ModelError(
-                "variant = 1 (preview) follows its own schedule, whose future it inverts: it cannot take \
-                 f* from the inputs; set external_reference = false"
-                    .into(),
-            ));
+        if external_reference && config.variant != Variant::Paper {
+            let index = adrc::interface::variant_index(config.variant);
+            return Err(ModelError(format!(
+                "variant = {index} ({}) follows its own schedule, whose future it inverts: it cannot take \
+                 f* from the inputs; set external_reference = false",
+                config.variant.name()
+            )));
         }
         let controller = Controller::new(&config, schedule).map_err(build_error)?;
         self.running = Some(Running {
@@ -353,8 +355,9 @@ impl Model for AdrcModel {
         let r = &mut values.real;
         let sample = match result {
             Ok(pending) => {
+                let sample = pending.sample;
                 run.pending = Some((key, pending));
-                pending.sample
+                sample
             }
             Err(e) => {
                 // ẑ1 is the state's, whatever the inputs; the others are not given.
@@ -392,14 +395,14 @@ impl Model for AdrcModel {
     }
 
     fn save(&self) -> Self::State {
-        self.running.as_ref().map(|r| *r.controller.state())
+        self.running.as_ref().map(|r| r.controller.state().clone())
     }
 
     fn restore(&mut self, _values: &Values, state: &Self::State) -> Result<(), ModelError> {
         match (self.running.as_mut(), state) {
             (Some(run), Some(s)) => run
                 .controller
-                .set_state(*s)
+                .set_state(s.clone())
                 .inspect(|_| run.pending = None)
                 .map_err(|e| ModelError(format!("the FMU state is not one of this controller: {e}"))),
             (None, None) => Ok(()),
@@ -544,7 +547,7 @@ mod tests {
         for k in 1..=3 {
             model.do_step(&values, 2e-3).unwrap();
             reference.step(m).unwrap();
-            assert_eq!(model.save(), Some(*reference.state()), "sample {k}");
+            assert_eq!(model.save(), Some(reference.state().clone()), "sample {k}");
             assert_eq!(reference.state().sample, k);
         }
         // A sample that fails changes nothing.
