@@ -99,13 +99,15 @@ def slave(path: Path, name: str = "instance", guid: str | None = None, unzipdir=
     return s, md, vrs
 
 
-def started(path: Path, name: str = "instance", log: Logged | None = None, unzipdir=None, integers=None):
+def started(path: Path, name: str = "instance", log: Logged | None = None, unzipdir=None, integers=None, reals=None):
     """An instance initialised at its start values, but the Integer parameters
-    `integers` ({name: value})."""
+    `integers` and the Real parameters `reals` ({name: value})."""
     s, md, vrs = slave(path, name, unzipdir=unzipdir)
     s.instantiate(callbacks=log.callbacks if log else None)
     for variable, value in (integers or {}).items():
         s.setInteger([vrs[variable]], [value])
+    for variable, value in (reals or {}).items():
+        s.setReal([vrs[variable]], [value])
     s.setupExperiment(startTime=0.0)
     s.enterInitializationMode()
     s.exitInitializationMode()

@@ -45,12 +45,12 @@ def read_trace(path):
         return header, [[float(v) for v in row] for row in reader]
 
 
-def replay_mismatches(fmu, unzipped, name, header, rows, integers=None):
+def replay_mismatches(fmu, unzipped, name, header, rows, integers=None, reals=None):
     """The number of samples at which the FMU (at its start values but the Integer
-    parameters `integers`), given the trace's angles, gives another τ1 than the
-    trace's, bit for bit."""
+    parameters `integers` and the Real parameters `reals`), given the trace's angles,
+    gives another τ1 than the trace's, bit for bit."""
     i1, i2, itau = header.index("theta1"), header.index("theta2"), header.index("tau1")
-    s, vrs = started(fmu, name, unzipdir=unzipped, integers=integers)
+    s, vrs = started(fmu, name, unzipdir=unzipped, integers=integers, reals=reals)
     inputs, tau1 = [vrs["theta1"], vrs["theta2"]], [vrs["tau1"]]
     mismatches = 0
     for k, r in enumerate(rows):
@@ -87,6 +87,31 @@ def test_the_preview_variant_replays_pendubot_run_to_the_bit(fmu, unzipped, pend
     assert replay_mismatches(fmu, unzipped, "preview", header, rows, integers={"variant": 1}) == 0
     # The paper's controller gives other torques for the same angles.
     assert replay_mismatches(fmu, unzipped, "paper", header, rows[:5000]) > 0
+
+
+def test_the_replanning_variant_replays_pendubot_run_to_the_bit(fmu, unzipped, pendubot_bin, tmp_path):
+    """`variant` = 2 with `torque_limit` = 5.5 is `[controller] variant =
+    "replanning"` of `pendubot run`: on a plant with 0.0152 N·m of joint-2 Coulomb
+    friction, FMPy replaying that run's angles gets every torque to the bit, through
+    the probe, the schedule's plan through stick and slip and the replans."""
+    config = tmp_path / "replanning.toml"
+    config.write_text(
+        '[plant.friction]\ncoulomb = [0.0, 0.0152]\ncoulomb_velocity = 0.01\n'
+        '[controller]\nvariant = "replanning"\ntorque_limit = 5.5\n'
+    )
+    out = tmp_path / "run"
+    done = subprocess.run(
+        [str(pendubot_bin), "run", "--config", str(config), "--out", str(out), "--no-plots"],
+        check=True,
+        capture_output=True,
+        text=True,
+        stdin=subprocess.DEVNULL,
+    )
+    assert "Coulomb (plan through stick and slip, replans)" in done.stdout
+    header, rows = read_trace(out / "trace.csv")
+    assert len(rows) == 50_000
+    replanning = {"integers": {"variant": 2}, "reals": {"torque_limit": 5.5}}
+    assert replay_mismatches(fmu, unzipped, "replanning", header, rows, **replanning) == 0
 
 
 def test_pendubot_run_with_the_fmu_writes_the_same_trace(fmu, pendubot_bin, paper_run, tmp_path):

@@ -358,3 +358,120 @@ fn a_preview_state_round_trip_continues_to_the_bit() {
         }
     }
 }
+
+/// The replanning variant, `variant` = 2 with the suite's torque limit, 5.5 N·m,
+/// in an instance at its start values otherwise.
+fn started_replanning(name: &str) -> (Instance, [u32; 2], u32) {
+    let fmu = common::fmu();
+    let mut c = fmu.instantiate(name, false).unwrap();
+    let index = adrc::interface::variant_index(adrc::Variant::Replanning);
+    c.set_integer(&[fmu.integer_vr("variant").unwrap()], &[index])
+        .unwrap();
+    c.set_real(&[fmu.real_vr("torque_limit").unwrap()], &[5.5])
+        .unwrap();
+    c.setup_experiment(0.0, None).unwrap();
+    c.enter_initialization_mode().unwrap();
+    c.exit_initialization_mode().unwrap();
+    let inputs = [fmu.real_vr("theta1").unwrap(), fmu.real_vr("theta2").unwrap()];
+    (c, inputs, fmu.real_vr("tau1").unwrap())
+}
+
+/// The replanning variant's state, saved in closed loop on a joint-2 Coulomb
+/// friction of 0.0076 N·m (replans from 1.8 s on) at the first sample with a replan pending and the first
+/// that follows one, continues to the bit when restored from its serialized form,
+/// in the same instance and in a fresh one (which builds the schedule's plan and
+/// the replan's tracker again).
+#[test]
+fn a_replanning_state_round_trip_continues_to_the_bit() {
+    use adrc::model::{rk4, Friction, Pendubot};
+    let n = 3000;
+    let plant = Pendubot::new(
+        &ControllerConfig::default().model,
+        Friction {
+            coulomb: [0.0, 0.0076],
+            coulomb_velocity: 0.01,
+            ..Friction::default()
+        },
+    );
+    // The samples to save at, from the in-process variant.
+    let config = ControllerConfig {
+        variant: adrc::Variant::Replanning,
+        torque_limit: Some(5.5),
+        ..ControllerConfig::default()
+    };
+    let mut ctrl = Controller::new(&config, Schedule::paper(&config.model.betas())).unwrap();
+    let mut x = [FRAC_PI_2, 0.0, 0.0, 0.0];
+    let (mut pending, mut following) = (None, None);
+    let mut want = Vec::new();
+    for k in 0..n {
+        let r = ctrl.state().replanning.as_ref().unwrap();
+        if pending.is_none() && r.pending_handover().is_some() {
+            pending = Some(k);
+        }
+        if following.is_none() && r.follows_replan() {
+            following = Some(k);
+        }
+        let tau = ctrl
+            .step(Measurement {
+                theta1: x[0],
+                theta2: x[1],
+            })
+            .unwrap()
+            .tau1;
+        rk4(&plant, &mut x, tau, 0.0, 1e-3, 4);
+        want.push(tau.to_bits());
+    }
+    let saves = [
+        pending.expect("a replan pending"),
+        following.expect("a replan followed"),
+    ];
+    let (mut c, i, t) = started_replanning("replanning");
+    let mut x = [FRAC_PI_2, 0.0, 0.0, 0.0];
+    let mut got = Vec::new();
+    let mut blobs = Vec::new();
+    for save in saves {
+        got.extend(closed_loop(&mut c, i, t, got.len() as u64..save, &mut x, &plant));
+        let saved = c.get_state().unwrap();
+        blobs.push((save, x, c.serialize_state(&saved).unwrap()));
+        c.free_state(saved).unwrap();
+    }
+    got.extend(closed_loop(&mut c, i, t, got.len() as u64..n, &mut x, &plant));
+    assert_eq!(got, want);
+    let (mut fresh, i2, t2) = started_replanning("fresh");
+    for (from, x, blob) in &blobs {
+        for (other, i, t, which) in [(&mut c, i, t, "the same"), (&mut fresh, i2, t2, "a fresh")] {
+            let st = other.deserialize_state(blob).unwrap();
+            other.set_state(&st).unwrap();
+            other.free_state(st).unwrap();
+            let again = closed_loop(other, i, t, *from..n, &mut x.clone(), &plant);
+            assert_eq!(
+                &want[*from as usize..],
+                &again[..],
+                "from sample {from}, in {which} instance"
+            );
+        }
+    }
+}
+
+/// The samples `samples` of `c` in closed loop with `plant` from `x`: the torques'
+/// bits.
+fn closed_loop(
+    c: &mut Instance,
+    i: [u32; 2],
+    t: u32,
+    samples: std::ops::Range<u64>,
+    x: &mut adrc::model::State,
+    plant: &adrc::model::Pendubot,
+) -> Vec<u64> {
+    samples
+        .map(|k| {
+            let m = Measurement {
+                theta1: x[0],
+                theta2: x[1],
+            };
+            let tau = one_sample(c, i, t, k, m);
+            adrc::model::rk4(plant, x, tau, 0.0, 1e-3, 4);
+            tau.to_bits()
+        })
+        .collect()
+}
