@@ -261,8 +261,8 @@
       <Integer start="0" min="0" max="1"/>
     </ScalarVariable>
     <!-- index 56 -->
-    <ScalarVariable name="variant" valueReference="3" causality="parameter" variability="fixed" initial="exact" description="Controller variant: 0 = paper, the paper&apos;s cascade-ESO ADRC (the default); 1 = preview, the stable inversion of the model along the schedule tracked by a TV-LQR, after a probe that finds joint-2 viscous friction (docs/FRICTION.md; not the paper&apos;s)">
-      <Integer start="0" min="0" max="1"/>
+    <ScalarVariable name="variant" valueReference="3" causality="parameter" variability="fixed" initial="exact" description="Controller variant: 0 = paper, the paper&apos;s cascade-ESO ADRC (the default); 1 = preview, the stable inversion of the model along the schedule tracked by a TV-LQR, after a probe that finds joint-2 viscous friction (docs/FRICTION.md; not the paper&apos;s); 2 = replanning, the preview family for joint-2 friction it is not told: a probe tells viscous from Coulomb friction, then the preview&apos;s tracker for b̂, or the plan through stick and slip for ĉ and a replan after every slip; needs torque_limit (docs/FRICTION.md; not the paper&apos;s)">
+      <Integer start="0" min="0" max="2"/>
     </ScalarVariable>
     <!-- index 57 -->
     <ScalarVariable name="external_reference" valueReference="0" causality="parameter" variability="fixed" initial="exact" description="Take f* and its second derivative from the inputs instead of the schedule">
