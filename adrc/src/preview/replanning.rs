@@ -684,7 +684,9 @@ impl ReplanningLaw {
         }
         let plan = &*replan.plan;
         let points = plan.reference.states.len();
-        let well_formed = points >= 2
+        // A replan spans the replans' horizon: a plan of another length is not one
+        // of this controller's.
+        let well_formed = points == self.counts.horizon + 1
             && plan.reference.torques.len() == points
             && plan.reference.flat.len() == points
             && plan.steps.len() == points
@@ -799,8 +801,9 @@ impl ReplanningLaw {
 }
 
 /// The largest friction estimate a state may carry (N·m, N·m·s/rad): far beyond
-/// the suite's and a real joint's.
-const LARGEST_FRICTION: f64 = 10.0;
+/// the suite's (0.076 N·m, 0.024 N·m·s/rad) and RealAIGym's hardware (0.12 N·m),
+/// and a bound on the plan that [`ReplanningLaw::accept`] makes for a state.
+const LARGEST_FRICTION: f64 = 1.0;
 
 /// The replanning controller on a state of its own: [`ReplanningLaw`] sample by
 /// sample.
