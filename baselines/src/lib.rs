@@ -69,10 +69,16 @@ pub fn configure(name: &str, config: &mut ExperimentConfig) -> Result<(), Baseli
 
 /// The controller `name` for `config`, in this process, behind the seam. `adrc`,
 /// `adrc-zoh`, `preview` and `replanning` are the controller of
-/// `config.controller` (as [`configure`] left it).
+/// `config.controller` as [`configure`] sets it for `name`: the name decides the
+/// variant and the discretisation, whatever `config` says (a reproduce file of a
+/// row written before `replanning` was a variant says `variant = "paper"`).
 pub fn link(name: &str, config: &ExperimentConfig) -> Result<Box<dyn ControllerLink + Send>, BaselineError> {
     match name {
-        "adrc" | "adrc-zoh" | "preview" | "replanning" => Ok(Box::new(InProcess(config.controller()?))),
+        "adrc" | "adrc-zoh" | "preview" | "replanning" => {
+            let mut config = config.clone();
+            configure(name, &mut config)?;
+            Ok(Box::new(InProcess(config.controller()?)))
+        }
         "lqr" => {
             let c = &config.controller;
             let lqr = Lqr::new(
@@ -90,6 +96,28 @@ pub fn link(name: &str, config: &ExperimentConfig) -> Result<Box<dyn ControllerL
 
 #[cfg(test)]
 mod tests {
+    /// A row's name decides its controller: `replanning` on a configuration whose
+    /// `variant` is the paper's runs the replanning variant.
+    #[test]
+    fn the_name_decides_the_variant() {
+        let mut config = lockstep::ExperimentConfig::default();
+        config.controller.torque_limit = Some(5.5);
+        let mut link = super::link("replanning", &config).unwrap();
+        let m = adrc::Measurement {
+            theta1: std::f64::consts::FRAC_PI_2,
+            theta2: 0.0,
+        };
+        link.exchange(0, 0.0, m).unwrap();
+        let report = link.report();
+        assert!(
+            report.iter().any(|(name, _)| name == "joint-2 friction taken as"),
+            "{report:?}"
+        );
+        let mut paper = super::link("adrc", &config).unwrap();
+        paper.exchange(0, 0.0, m).unwrap();
+        assert!(paper.report().is_empty());
+    }
+
     #[test]
     fn the_unknown_name_error_lists_the_controllers() {
         let e = super::configure("pid", &mut lockstep::ExperimentConfig::default()).unwrap_err();
