@@ -57,6 +57,38 @@ def test_trace_csv_is_identical_over_every_transport(zenoh_service, iceoryx2_ser
         assert "round trip p50 / p99" in proc.stdout and "p99.9" in proc.stdout, proc.stdout
 
 
+def test_the_replanning_variant_over_zenoh_is_in_process_to_the_bit(zenoh_service, tmp_path):
+    """`[controller] variant = "replanning"` in the service's reset parameters: on a
+    plant with 0.0152 N·m of joint-2 Coulomb friction, the lockstep run over zenoh
+    writes the in-process trace, byte for byte, through the probe, the schedule's
+    plan through stick and slip and the replans. The sample that makes the
+    schedule's plan takes about 1.5 s, so the client waits longer than its default
+    2 s for a reply."""
+    config = tmp_path / "replanning.toml"
+    config.write_text(
+        "[plant.friction]\ncoulomb = [0.0, 0.0152]\ncoulomb_velocity = 0.01\n"
+        '[controller]\nvariant = "replanning"\ntorque_limit = 5.5\n'
+    )
+    inproc = pendubot_run("--config", str(config), "--controller", "inproc", out=tmp_path / "inproc")
+    assert "Coulomb (plan through stick and slip, replans)" in inproc.stdout, inproc.stdout
+    pendubot_run(
+        "--config",
+        str(config),
+        "--controller",
+        "zenoh",
+        "--instance",
+        "cli",
+        "--connect",
+        zenoh_service.endpoint,
+        "--service-timeout",
+        "30",
+        out=tmp_path / "zenoh",
+    )
+    reference = (tmp_path / "inproc" / "trace.csv").read_bytes()
+    assert len(reference.splitlines()) == 50001
+    assert (tmp_path / "zenoh" / "trace.csv").read_bytes() == reference
+
+
 def test_realtime_reports_deadline_misses(iceoryx2_service, tmp_path):
     proc = pendubot_run(
         "--controller", "iceoryx2", "--instance", "cli", "--iceoryx2-prefix", iceoryx2_service.prefix,

@@ -575,11 +575,7 @@ impl ReplanningLaw {
         }
         let mut state = state.clone();
         if let ReplanningState::Probing(p) = &state {
-            let SampleCounts {
-                takeover, probe_cut, ..
-            } = self.counts;
-            let ended = k >= takeover || p.probe.handed.is_some_and(|handed| k >= handed + probe_cut);
-            if ended {
+            if self.probe_ends(k, p) {
                 let following = self.following(k, p).map_err(|_| StepError::NoPlan)?;
                 state = ReplanningState::Following(Box::new(following));
             }
@@ -724,9 +720,35 @@ impl ReplanningLaw {
         }
     }
 
-    /// The end of the probe at sample `k`: (b̂, ĉ), the friction taken, what it
-    /// makes of the schedule, and the estimate handed on from the probe's.
-    fn following(&self, k: u64, p: &ProbingState) -> Result<FollowingState, ReplanningError> {
+    /// Whether the probe of `p` ends at sample `k`: at the takeover, or
+    /// [`ReplanningTuning::probe_cut`] after its handover to the free law.
+    fn probe_ends(&self, k: u64, p: &ProbingState) -> bool {
+        let SampleCounts {
+            takeover, probe_cut, ..
+        } = self.counts;
+        k >= takeover || p.probe.handed.is_some_and(|handed| k >= handed + probe_cut)
+    }
+
+    /// Whether the probe of `state`, at sample `k`, has ended or ends there.
+    pub fn probe_ended(&self, k: u64, state: &ReplanningState) -> bool {
+        match state {
+            ReplanningState::Probing(p) => self.probe_ends(k, p),
+            ReplanningState::Following(_) => true,
+        }
+    }
+
+    /// The friction taken: what the probe's windows so far decide (module docs, 1
+    /// and 2), or for a state past the probe what they decided. For experiments on
+    /// the probe alone: it makes no plan.
+    pub fn decision(&self, state: &ReplanningState) -> TakenFriction {
+        match state {
+            ReplanningState::Probing(p) => self.taken_friction(p),
+            ReplanningState::Following(f) => f.taken,
+        }
+    }
+
+    /// The friction that the windows of `p` decide.
+    fn taken_friction(&self, p: &ProbingState) -> TakenFriction {
         let e = &self.estimator;
         let c_alone = e.estimate(&p.sums).unwrap_or(0.0).max(0.0);
         // Viscous and Coulomb friction told apart by the same windows, with an
@@ -736,12 +758,18 @@ impl ReplanningLaw {
             .estimate_with_model_error(&p.sums)
             .or_else(|| e.estimate_with_viscous(&p.sums))
             .unwrap_or_else(|| (0.0, e.estimate(&p.sums).unwrap_or(0.0)));
-        let taken = if c_joint >= self.tuning.min_coulomb {
+        if c_joint >= self.tuning.min_coulomb {
             // ĉ alone, for the plan through stick and slip.
             TakenFriction::Coulomb(c_alone)
         } else {
             TakenFriction::Viscous(taken_viscous(b_joint))
-        };
+        }
+    }
+
+    /// The end of the probe at sample `k`: the friction taken, what it makes of
+    /// the schedule, and the estimate handed on from the probe's.
+    fn following(&self, k: u64, p: &ProbingState) -> Result<FollowingState, ReplanningError> {
+        let taken = self.taken_friction(p);
         let schedule = self.schedule_law(taken)?;
         let x = self.probe.absolute_estimate_of(k, &p.probe);
         Ok(FollowingState {
@@ -840,6 +868,11 @@ impl Replanning {
     /// The index of the next sample.
     pub fn sample_index(&self) -> u64 {
         self.sample
+    }
+
+    /// The law.
+    pub fn law(&self) -> &ReplanningLaw {
+        &self.law
     }
 
     /// The state.
