@@ -293,18 +293,28 @@ fn outputs_in_initialization_mode_use_the_parameters_set_so_far() {
     assert_eq!(y[0].to_bits(), ctrl.evaluate(m).unwrap().tau1.to_bits());
 }
 
-/// The preview variant, `variant` = 1, in an instance at its start values
-/// otherwise.
-fn started_preview(name: &str) -> (Instance, [u32; 2], u32) {
+/// The controller variant `variant` in an instance at its start values but the
+/// Real parameters `reals` (by name).
+fn started_variant(name: &str, variant: adrc::Variant, reals: &[(&str, f64)]) -> (Instance, [u32; 2], u32) {
     let fmu = common::fmu();
     let mut c = fmu.instantiate(name, false).unwrap();
-    c.set_integer(&[fmu.integer_vr("variant").unwrap()], &[1])
+    let index = adrc::interface::variant_index(variant);
+    c.set_integer(&[fmu.integer_vr("variant").unwrap()], &[index])
         .unwrap();
+    for (variable, value) in reals {
+        c.set_real(&[fmu.real_vr(variable).unwrap()], &[*value]).unwrap();
+    }
     c.setup_experiment(0.0, None).unwrap();
     c.enter_initialization_mode().unwrap();
     c.exit_initialization_mode().unwrap();
     let inputs = [fmu.real_vr("theta1").unwrap(), fmu.real_vr("theta2").unwrap()];
     (c, inputs, fmu.real_vr("tau1").unwrap())
+}
+
+/// The preview variant, `variant` = 1, in an instance at its start values
+/// otherwise.
+fn started_preview(name: &str) -> (Instance, [u32; 2], u32) {
+    started_variant(name, adrc::Variant::Preview, &[])
 }
 
 /// τ_k of the in-process preview variant for [`measurement`], and its b̂.
@@ -362,18 +372,7 @@ fn a_preview_state_round_trip_continues_to_the_bit() {
 /// The replanning variant, `variant` = 2 with the suite's torque limit, 5.5 N·m,
 /// in an instance at its start values otherwise.
 fn started_replanning(name: &str) -> (Instance, [u32; 2], u32) {
-    let fmu = common::fmu();
-    let mut c = fmu.instantiate(name, false).unwrap();
-    let index = adrc::interface::variant_index(adrc::Variant::Replanning);
-    c.set_integer(&[fmu.integer_vr("variant").unwrap()], &[index])
-        .unwrap();
-    c.set_real(&[fmu.real_vr("torque_limit").unwrap()], &[5.5])
-        .unwrap();
-    c.setup_experiment(0.0, None).unwrap();
-    c.enter_initialization_mode().unwrap();
-    c.exit_initialization_mode().unwrap();
-    let inputs = [fmu.real_vr("theta1").unwrap(), fmu.real_vr("theta2").unwrap()];
-    (c, inputs, fmu.real_vr("tau1").unwrap())
+    started_variant(name, adrc::Variant::Replanning, &[("torque_limit", 5.5)])
 }
 
 /// The replanning variant's state, saved in closed loop on a joint-2 Coulomb
