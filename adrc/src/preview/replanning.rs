@@ -48,8 +48,22 @@
 //! The estimate (4) drives the viscous path too. Every plan is computed in the
 //! sample that decides it (the schedule's plan at the end of the probe: tenths of
 //! a second to a second; a replan 10–80 ms): in lockstep the results are exact,
-//! and a rig in wall-clock time would wait there. The plans use [`Trigonometry::SumIdentities`]; the estimate and its
-//! prediction keep the exact trigonometry.
+//! and a rig in wall-clock time would wait there. The plans use
+//! [`Trigonometry::SumIdentities`]; the estimate and its prediction keep the exact
+//! trigonometry.
+//!
+//! # Law and state
+//!
+//! [`ReplanningLaw`] is what the configuration builds; [`ReplanningState`] is all
+//! that changes, with the sample index the caller keeps (`adrc::Controller` keeps
+//! it in `ControllerState`, `[controller] variant = "replanning"`). A sample is
+//! prepared ([`ReplanningLaw::prepare`]: the probe's end, a slip, a replan and a
+//! handover are decided there, nothing changes) and committed
+//! ([`ReplanningLaw::commit`]) with the torque that drove the plant, which the
+//! estimate is predicted under. A state's plans and trackers are shared by its
+//! copies; serialized, it keeps the plans and drops what is derived from them and
+//! from the friction estimate, which [`ReplanningLaw::accept`] builds again.
+//! [`Replanning`] runs the law on a state of its own.
 
 use std::f64::consts::FRAC_PI_2;
 use std::sync::atomic::{AtomicU64, Ordering};
