@@ -234,6 +234,14 @@ impl<T> Derived<T> {
     fn get(&self) -> Result<&T, StepError> {
         self.0.as_ref().map(|(_, x)| &**x).ok_or(StepError::InvalidState)
     }
+
+    /// [`Self::get`], as a handle of its own.
+    fn shared(&self) -> Result<Arc<T>, StepError> {
+        self.0
+            .as_ref()
+            .map(|(_, x)| Arc::clone(x))
+            .ok_or(StepError::InvalidState)
+    }
 }
 
 /// (De)serializes an `Arc<T>` as the `T` it shares.
@@ -1035,13 +1043,8 @@ impl FollowingState {
     /// recovery decided and handed over.
     fn decide(&mut self, k: u64, m: Measurement, law: &ReplanningLaw) -> Result<f64, StepError> {
         let limit = law.torque_limit;
-        let schedule = Arc::clone(
-            self.schedule
-                .0
-                .as_ref()
-                .map(|(_, s)| s)
-                .ok_or(StepError::InvalidState)?,
-        );
+        // A handle of its own, for `self` is changed below.
+        let schedule = self.schedule.shared()?;
         let gain = &schedule.gains.estimator;
         let innovation = [m.theta1 - self.estimate[0], m.theta2 - self.estimate[1]];
         for (i, e) in self.estimate.iter_mut().enumerate() {
