@@ -77,14 +77,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     println!(
         "probe ended at {:.3} s, ĉ {:.5} N·m, b̂ {:.5} N·m·s/rad; {:.1} s of wall time",
-        controller.probe_end().unwrap_or(0) as f64 * TS,
-        controller.coulomb_estimate().unwrap_or(0.0),
-        controller.viscous_estimate().unwrap_or(0.0),
+        controller.state().probe_end().unwrap_or(0) as f64 * TS,
+        controller.state().coulomb_estimate().unwrap_or(0.0),
+        controller.state().viscous_estimate().unwrap_or(0.0),
         began.elapsed().as_secs_f64()
     );
     println!(
         "c = {c}, {} plans: max |e_f| before 22 s {:.4}, from 22 s {:.4}, last 5 s {:.4} rad; final angles {:.4}, {:.4} rad, rates {:.4}, {:.4} rad/s",
-        controller.replans(),
+        controller.state().replans(),
         max_ef[0],
         max_ef[1],
         max_ef[2],

@@ -22,6 +22,17 @@ pub fn all_finite<const N: usize>(values: &[f64; N]) -> bool {
     (partial[0] + partial[1]) + (partial[2] + partial[3]) == 0.0
 }
 
+/// `NonFiniteMeasurement` for the first measured angle that is not finite: the
+/// check of the preview family's controllers, which take any finite angle.
+pub(crate) fn finite_measurement(m: &crate::Measurement) -> Result<(), crate::StepError> {
+    for (name, value) in [("theta1", m.theta1), ("theta2", m.theta2)] {
+        if !value.is_finite() {
+            return Err(crate::StepError::NonFiniteMeasurement { name, value });
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::all_finite;

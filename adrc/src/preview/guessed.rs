@@ -14,6 +14,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::finite::finite_measurement;
 use crate::model::{Friction, Pendubot, State};
 use crate::preview::{
     stable_inversion, Estimate, PlanError, Planner, PreviewError, PreviewLqr, PreviewTuning, Probe,
@@ -159,11 +160,7 @@ impl GuessedProbe {
 
     /// The next sample from the measured angles, handing over first if due.
     pub fn step(&mut self, m: Measurement) -> Result<Sample, StepError> {
-        for (name, value) in [("theta1", m.theta1), ("theta2", m.theta2)] {
-            if !value.is_finite() {
-                return Err(StepError::NonFiniteMeasurement { name, value });
-            }
-        }
+        finite_measurement(&m)?;
         let k = self.sample;
         let (sample, mut state, x_bar) = self.prepare(k, &self.state, m)?;
         self.advance(k, &mut state, &x_bar, sample.tau1);

@@ -80,7 +80,7 @@ use super::tracker::{
     hold, stable_inversion, state_weight, Estimate, PreviewError, PreviewLqr, PreviewTuning, Reference,
     TrackerSpec,
 };
-use crate::finite::all_finite;
+use crate::finite::{all_finite, finite_measurement};
 use crate::model::{rk4, Friction, Pendubot, State, Trigonometry};
 use crate::riccati::{dare, kalman_gain};
 use crate::{Linearization, Measurement, PhysicalParams, Sample, Schedule, StepError};
@@ -91,6 +91,15 @@ pub const SETTLED: f64 = 0.003;
 /// The Coulomb smoothing rate the controller's model uses (rad/s): the suite's
 /// c · tanh(ω / 0.01).
 pub const COULOMB_VELOCITY: f64 = 0.01;
+
+/// No friction, with the Coulomb smoothing rate [`COULOMB_VELOCITY`] of the
+/// controller's model.
+fn smooth_frictionless() -> Friction {
+    Friction {
+        coulomb_velocity: COULOMB_VELOCITY,
+        ..Friction::default()
+    }
+}
 
 /// The settings of [`Replanning`] (module docs). The default is the setting that
 /// passes the 21 Coulomb rows of joint 2 (docs/FRICTION.md).
@@ -234,14 +243,6 @@ impl<T> Derived<T> {
     fn get(&self) -> Result<&T, StepError> {
         self.0.as_ref().map(|(_, x)| &**x).ok_or(StepError::InvalidState)
     }
-
-    /// [`Self::get`], as a handle of its own.
-    fn shared(&self) -> Result<Arc<T>, StepError> {
-        self.0
-            .as_ref()
-            .map(|(_, x)| Arc::clone(x))
-            .ok_or(StepError::InvalidState)
-    }
 }
 
 /// (De)serializes an `Arc<T>` as the `T` it shares.
@@ -274,10 +275,7 @@ pub enum TakenFriction {
 impl TakenFriction {
     /// The model's friction: b̂ or ĉ on joint 2, smoothed at [`COULOMB_VELOCITY`].
     pub fn friction(self) -> Friction {
-        let smooth = Friction {
-            coulomb_velocity: COULOMB_VELOCITY,
-            ..Friction::default()
-        };
+        let smooth = smooth_frictionless();
         match self {
             Self::Viscous(b) => Friction {
                 viscous: [0.0, b],
@@ -529,11 +527,7 @@ impl ReplanningLaw {
         tuning: ReplanningTuning,
     ) -> Result<Self, ReplanningError> {
         let horizon = Self::check(&schedule, sample_time)?;
-        let smooth = Friction {
-            coulomb_velocity: COULOMB_VELOCITY,
-            ..Friction::default()
-        };
-        let inversion = stable_inversion(params, smooth, &schedule, sample_time, horizon)?;
+        let inversion = stable_inversion(params, smooth_frictionless(), &schedule, sample_time, horizon)?;
         let probe = GuessedProbe::new(
             params,
             tuning.guess,
@@ -590,11 +584,7 @@ impl ReplanningLaw {
         state: &ReplanningState,
         m: Measurement,
     ) -> Result<(Sample, PreparedStep), StepError> {
-        for (name, value) in [("theta1", m.theta1), ("theta2", m.theta2)] {
-            if !value.is_finite() {
-                return Err(StepError::NonFiniteMeasurement { name, value });
-            }
-        }
+        finite_measurement(&m)?;
         let mut state = state.clone();
         if let ReplanningState::Probing(p) = &state {
             if self.probe_ends(k, p) {
@@ -840,11 +830,7 @@ impl ReplanningLaw {
             *r.states.last().expect("a reference"),
             *r.torques.last().expect("a reference"),
         );
-        let smooth = Friction {
-            coulomb_velocity: COULOMB_VELOCITY,
-            ..Friction::default()
-        };
-        let frictionless = Pendubot::new(&self.params, smooth);
+        let frictionless = Pendubot::new(&self.params, smooth_frictionless());
         let gains = RestGains::new(&frictionless, &rest, rest_tau, self.tuning.q_push, c_f1, ts)?;
         Ok(ScheduleLaw { told, tracker, gains })
     }
@@ -900,34 +886,6 @@ impl Replanning {
     /// The state.
     pub fn state(&self) -> &ReplanningState {
         &self.state
-    }
-
-    /// The estimate of the joint-2 Coulomb friction (N·m), once the probe has
-    /// ended.
-    pub fn coulomb_estimate(&self) -> Option<f64> {
-        self.state.coulomb_estimate()
-    }
-
-    /// The sample at which the probe ended, once it has.
-    pub fn probe_end(&self) -> Option<u64> {
-        self.state.probe_end()
-    }
-
-    /// The estimate of the joint-2 viscous friction (N·m·s/rad), once the probe
-    /// has ended (0 when the friction is taken as Coulomb friction).
-    pub fn viscous_estimate(&self) -> Option<f64> {
-        self.state.viscous_estimate()
-    }
-
-    /// Whether the friction was taken as Coulomb friction, once the probe has
-    /// ended.
-    pub fn takes_coulomb(&self) -> Option<bool> {
-        self.state.takes_coulomb()
-    }
-
-    /// The replans decided so far, taken or refused.
-    pub fn replans(&self) -> u64 {
-        self.state.replans()
     }
 
     /// One sample: τ_k from the measured angles. On error nothing changes.
@@ -1043,8 +1001,7 @@ impl FollowingState {
     /// recovery decided and handed over.
     fn decide(&mut self, k: u64, m: Measurement, law: &ReplanningLaw) -> Result<f64, StepError> {
         let limit = law.torque_limit;
-        // A handle of its own, for `self` is changed below.
-        let schedule = self.schedule.shared()?;
+        let schedule = self.schedule.get()?;
         let gain = &schedule.gains.estimator;
         let innovation = [m.theta1 - self.estimate[0], m.theta2 - self.estimate[1]];
         for (i, e) in self.estimate.iter_mut().enumerate() {
@@ -1063,12 +1020,12 @@ impl FollowingState {
             // Until the first plan of the recovery, the catch law.
             let catching = !following_plan;
             if catching {
-                tau = Self::catch_law(&schedule, &self.estimate, d1, limit);
+                tau = Self::catch_law(schedule, &self.estimate, d1, limit);
             }
             let elapsed = k - since;
             let due = catching || (every > 0 && elapsed % every == 0);
             if due && self.pending.is_none() {
-                let handover = self.replan(k, tau, catching, &schedule, law)?;
+                let handover = self.replan(k, tau, catching, schedule, law)?;
                 self.pending = Some(handover);
                 self.replans += 1;
             }
@@ -1270,7 +1227,7 @@ mod tests {
         let mut controller =
             Replanning::new(&params, schedule, 1e-3, 5.5, ReplanningTuning::default()).unwrap();
         let mut x = [FRAC_PI_2, 0.0, 0.0, 0.0];
-        while controller.probe_end().is_none() {
+        while controller.state().probe_end().is_none() {
             let sample = controller
                 .step(Measurement {
                     theta1: x[0],
@@ -1284,30 +1241,27 @@ mod tests {
 
     #[test]
     fn the_probe_tells_viscous_from_coulomb_friction() {
-        let smooth = Friction {
-            coulomb_velocity: COULOMB_VELOCITY,
-            ..Friction::default()
-        };
+        let smooth = smooth_frictionless();
         let coulomb = probed(Friction {
             coulomb: [0.0, 0.0076],
             ..smooth
         });
-        assert!((coulomb.coulomb_estimate().unwrap() - 0.0076).abs() < 1e-5);
-        assert_eq!(coulomb.viscous_estimate(), Some(0.0));
+        assert!((coulomb.state().coulomb_estimate().unwrap() - 0.0076).abs() < 1e-5);
+        assert_eq!(coulomb.state().viscous_estimate(), Some(0.0));
         let viscous = probed(Friction {
             viscous: [0.0, 0.012],
             ..smooth
         });
-        assert_eq!(viscous.coulomb_estimate(), Some(0.0));
-        assert!((viscous.viscous_estimate().unwrap() - 0.012).abs() < 1e-5);
+        assert_eq!(viscous.state().coulomb_estimate(), Some(0.0));
+        assert!((viscous.state().viscous_estimate().unwrap() - 0.012).abs() < 1e-5);
         // Joint 2 never slides at 0.0304 N·m in the probe: one window, all of it ĉ,
         // at the takeover.
         let stuck = probed(Friction {
             coulomb: [0.0, 0.0304],
             ..smooth
         });
-        assert_eq!(stuck.probe_end(), Some(3200));
-        assert!((stuck.coulomb_estimate().unwrap() - 0.0304).abs() < 1e-5);
+        assert_eq!(stuck.state().probe_end(), Some(3200));
+        assert!((stuck.state().coulomb_estimate().unwrap() - 0.0304).abs() < 1e-5);
     }
 
     #[test]

@@ -69,6 +69,7 @@ use nalgebra::{DMatrix, Matrix2x4, Matrix4, RowVector4, SMatrix, SVector, Vector
 use serde::{Deserialize, Serialize};
 
 use super::plan::Plan;
+use crate::finite::finite_measurement;
 use crate::model::{Friction, Pendubot, State};
 use crate::riccati::{dare, kalman_gain, RiccatiError};
 use crate::{Measurement, PhysicalParams, Sample, Schedule, StepError};
@@ -992,11 +993,7 @@ impl Tracking {
 
     /// One sample: τ_k from the measured angles, then the estimate advanced.
     pub fn step(&mut self, m: Measurement) -> Result<Sample, StepError> {
-        for (name, value) in [("theta1", m.theta1), ("theta2", m.theta2)] {
-            if !value.is_finite() {
-                return Err(StepError::NonFiniteMeasurement { name, value });
-            }
-        }
+        finite_measurement(&m)?;
         let (sample, x_bar) = self.tracker.prepare(self.sample, &self.estimate, m)?;
         self.estimate = self.tracker.advance(self.sample, &x_bar, sample.tau1);
         self.sample += 1;
