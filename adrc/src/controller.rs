@@ -66,6 +66,13 @@ pub enum Variant {
 }
 
 impl Variant {
+    /// Whether the variant can take f* and f̈* from its caller
+    /// ([`Controller::prepare_with_reference`]): the paper's can; the others invert
+    /// their own schedule's future.
+    pub fn takes_external_reference(self) -> bool {
+        self == Self::Paper
+    }
+
     /// The variant's name, as a `[controller] variant` value.
     pub fn name(self) -> &'static str {
         match self {
@@ -275,30 +282,32 @@ impl Controller {
                 .into());
             }
         }
-        let replanning =
-            match (config.variant, trackers) {
-                (Variant::Replanning, _) if config.torque_limit.is_none() => return Err(ConfigError::new(
-                    "controller.torque_limit",
-                    "the replanning variant plans within the torque limit: set one (the suite's is 5.5 N·m)",
-                    0.0,
-                )
-                .into()),
-                (Variant::Replanning, true) => Some(Arc::new(
-                    ReplanningLaw::new(
+        let replanning = match config.variant {
+            Variant::Replanning => {
+                let limit = config.torque_limit.ok_or_else(|| {
+                    ConfigError::new(
+                        "controller.torque_limit",
+                        "the replanning variant plans within the torque limit: set one (the suite's is 5.5 N·m)",
+                        0.0,
+                    )
+                })?;
+                if trackers {
+                    let law = ReplanningLaw::new(
                         &config.model,
                         schedule.clone(),
                         ts,
-                        config.torque_limit.unwrap_or(f64::INFINITY),
+                        limit,
                         ReplanningTuning::default(),
                     )
-                    .map_err(|e| replanning_error(e, &schedule))?,
-                )),
-                (Variant::Replanning, false) => {
+                    .map_err(|e| replanning_error(e, &schedule))?;
+                    Some(Arc::new(law))
+                } else {
                     ReplanningLaw::check(&schedule, ts).map_err(|e| preview_error(e, &schedule))?;
                     None
                 }
-                _ => None,
-            };
+            }
+            Variant::Paper | Variant::Preview => None,
+        };
         let preview = match (config.variant, trackers) {
             (Variant::Paper | Variant::Replanning, _) => None,
             (Variant::Preview, true) => Some(Box::new(
@@ -310,10 +319,7 @@ impl Controller {
                 None
             }
         };
-        let state = ControllerState {
-            replanning: replanning.as_ref().map(|_| ReplanningState::initial()),
-            ..ControllerState::INITIAL
-        };
+        let state = initial_state(replanning.is_some());
         Ok(Self {
             zoh,
             preview,
@@ -406,10 +412,7 @@ impl Controller {
 
     /// Back to sample 0 with the observers at rest.
     pub fn reset(&mut self) {
-        self.state = ControllerState {
-            replanning: self.replanning.as_ref().map(|_| ReplanningState::initial()),
-            ..ControllerState::INITIAL
-        };
+        self.state = initial_state(self.replanning.is_some());
     }
 
     /// Index k of the next sample.
@@ -490,10 +493,7 @@ impl Controller {
     /// [`Self::prepare`] for the preview variant: the same checks of the inputs
     /// and the outputs as the paper's controller.
     fn prepare_preview(&self, preview: &ProbingPreview, m: Measurement) -> Result<PendingSample, StepError> {
-        let plausible = m.theta1.abs() <= MAX_ABS_ANGLE && m.theta2.abs() <= MAX_ABS_ANGLE;
-        if !plausible {
-            return Err(input_error(m, 0.0, 0.0));
-        }
+        plausible(m)?;
         let (sample, corrected) = preview.prepare(self.state.sample, &self.state.preview, m)?;
         check_outputs(&sample)?;
         Ok(PendingSample {
@@ -509,10 +509,7 @@ impl Controller {
     /// [`Self::prepare`] for the replanning variant: the same checks of the
     /// inputs and the outputs as the paper's controller.
     fn prepare_replanning(&self, law: &ReplanningLaw, m: Measurement) -> Result<PendingSample, StepError> {
-        let plausible = m.theta1.abs() <= MAX_ABS_ANGLE && m.theta2.abs() <= MAX_ABS_ANGLE;
-        if !plausible {
-            return Err(input_error(m, 0.0, 0.0));
-        }
+        plausible(m)?;
         let state = self.state.replanning.as_ref().ok_or(StepError::InvalidState)?;
         let (sample, prepared) = law.prepare(self.state.sample, state, m)?;
         check_outputs(&sample)?;
@@ -534,7 +531,7 @@ impl Controller {
         f_ref: f64,
         f_ref_ddot: f64,
     ) -> Result<PendingSample, StepError> {
-        if self.preview.is_some() || self.replanning.is_some() {
+        if !self.config.variant.takes_external_reference() {
             return Err(StepError::ExternalReference);
         }
         let (sample, e_f2) = self.compute(m, f_ref, f_ref_ddot)?;
@@ -667,6 +664,25 @@ impl Controller {
             return Err(StepError::NonFiniteState);
         }
         Ok((sample, e_f2))
+    }
+}
+
+/// The state at sample 0 with the observers at rest, with the replanning
+/// variant's part if `replanning`.
+fn initial_state(replanning: bool) -> ControllerState {
+    ControllerState {
+        replanning: replanning.then(ReplanningState::initial),
+        ..ControllerState::INITIAL
+    }
+}
+
+/// The preview family's check of the measured angles, as the paper's controller's
+/// (finite, and within [`MAX_ABS_ANGLE`]).
+fn plausible(m: Measurement) -> Result<(), StepError> {
+    if m.theta1.abs() <= MAX_ABS_ANGLE && m.theta2.abs() <= MAX_ABS_ANGLE {
+        Ok(())
+    } else {
+        Err(input_error(m, 0.0, 0.0))
     }
 }
 

@@ -18,7 +18,7 @@ use std::f64::consts::FRAC_PI_2;
 use adrc::interface::{Setup, Signal, Value, MEASUREMENTS, OUTPUTS, OUTPUT_COUNT, PARAMETERS};
 use adrc::{
     Controller, ControllerConfig, ControllerError, ControllerState, Measurement, PendingSample, Schedule,
-    StepError, Variant,
+    StepError,
 };
 use fmu_export::{Model, ModelError, Unavailable, Values};
 use modeldesc::{Capabilities, DefaultExperiment, ModelDescription, Start, VarType, Variable};
@@ -317,7 +317,7 @@ impl Model for AdrcModel {
 
     fn initialize(&mut self, values: &Values) -> Result<(), ModelError> {
         let (config, schedule, external_reference) = config_from(values)?;
-        if external_reference && config.variant != Variant::Paper {
+        if external_reference && !config.variant.takes_external_reference() {
             let index = adrc::interface::variant_index(config.variant);
             return Err(ModelError(format!(
                 "variant = {index} ({}) follows its own schedule, whose future it inverts: it cannot take \
