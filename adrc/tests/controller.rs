@@ -290,3 +290,12 @@ fn prepare_then_commit_is_step() {
         }
     }
 }
+
+/// `Variant::name` is the `[controller] variant` value serde reads and writes, for
+/// every variant of the interface table.
+#[test]
+fn the_variant_names_are_the_configs() {
+    for (variant, _) in adrc::interface::VARIANTS {
+        assert_eq!(serde_json::to_value(variant).unwrap(), variant.name());
+    }
+}
