@@ -200,27 +200,24 @@ pub struct CoulombSums {
     /// Samples seen.
     samples: u64,
     /// The normal equations of n_w on r_w = [e_w, d_w, a_w]: Coulomb's regressor,
-    /// the viscous term's d_w = ∫ φ θ̇2, and β2's a_w. Σ r rᵀ (upper triangle, row
-    /// by row: Σ e², Σ e d, Σ e a, Σ d², Σ d a, Σ a²) and Σ n_w r. Each estimate
-    /// takes the part of them it needs.
-    normal: [f64; NORMAL_TERMS],
-    rhs: [f64; REGRESSORS],
+    /// the viscous term's d_w = ∫ φ θ̇2, and β2's a_w. Σ r rᵀ and Σ n_w r. Each
+    /// estimate takes the part of them it needs.
+    normal: Matrix3<f64>,
+    rhs: Vector3<f64>,
     /// Windows taken.
     windows: u32,
 }
 
 /// The regressors of [`CoulombSums`]' normal equations.
-const REGRESSORS: usize = 3;
-/// The entries of the upper triangle of their normal matrix.
-const NORMAL_TERMS: usize = REGRESSORS * (REGRESSORS + 1) / 2;
+const REGRESSORS: u32 = 3;
 
 impl Default for CoulombSums {
     fn default() -> Self {
         Self {
             angles: [[0.0; 2]; COULOMB_HISTORY],
             samples: 0,
-            normal: [0.0; NORMAL_TERMS],
-            rhs: [0.0; REGRESSORS],
+            normal: Matrix3::zeros(),
+            rhs: Vector3::zeros(),
             windows: 0,
         }
     }
@@ -235,7 +232,7 @@ impl CoulombSums {
     /// Whether every number is finite.
     pub fn is_finite(&self) -> bool {
         self.angles.iter().all(|a| a.iter().all(|v| v.is_finite()))
-            && self.normal.iter().chain(&self.rhs).all(|v| v.is_finite())
+            && self.normal.iter().chain(self.rhs.iter()).all(|v| v.is_finite())
     }
 }
 
@@ -328,21 +325,15 @@ impl CoulombEstimator {
             d += phi * w2 * h;
             a += dphi * (w1 + w2) * h;
         }
-        let r = [e, d, a];
-        let mut at = 0;
-        for i in 0..REGRESSORS {
-            for j in i..REGRESSORS {
-                sums.normal[at] += r[i] * r[j];
-                at += 1;
-            }
-            sums.rhs[i] += n * r[i];
-        }
+        let r = Vector3::new(e, d, a);
+        sums.normal += r * r.transpose();
+        sums.rhs += r * n;
         sums.windows += 1;
     }
 
     /// ĉ (N·m) from `sums`, or None while joint 2 has not slid through a window.
     pub fn estimate(&self, sums: &CoulombSums) -> Option<f64> {
-        (sums.windows > 0).then(|| sums.rhs[0] / sums.normal[0])
+        (sums.windows > 0).then(|| sums.rhs[0] / sums.normal[(0, 0)])
     }
 
     /// (b̂, ĉ) (N·m·s/rad, N·m) of a joint 2 with viscous and Coulomb friction from
@@ -352,7 +343,8 @@ impl CoulombEstimator {
     /// (the windows' rates nearly in proportion to their tanh, as where every window
     /// slides at one speed).
     pub fn estimate_with_viscous(&self, sums: &CoulombSums) -> Option<(f64, f64)> {
-        let ([ee, de, _, dd, ..], [ne, nd, _]) = (sums.normal, sums.rhs);
+        let (m, [ne, nd, _]) = (&sums.normal, sums.rhs.into());
+        let (ee, de, dd) = (m[(0, 0)], m[(0, 1)], m[(1, 1)]);
         let det = dd * ee - de * de;
         let separable = sums.windows >= 2 && det > 1e-6 * dd * ee;
         separable.then(|| ((nd * ee - ne * de) / det, (ne * dd - nd * de) / det))
@@ -368,18 +360,10 @@ impl CoulombEstimator {
     /// regressor (β3 cos θ2 θ̇1), and its error is taken up too. None with fewer
     /// than three windows, or while the normal matrix is singular.
     pub fn estimate_with_model_error(&self, sums: &CoulombSums) -> Option<(f64, f64)> {
-        if sums.windows < REGRESSORS as u32 {
+        if sums.windows < REGRESSORS {
             return None;
         }
-        let mut m = Matrix3::zeros();
-        let mut at = 0;
-        for i in 0..REGRESSORS {
-            for j in i..REGRESSORS {
-                m[(i, j)] = sums.normal[at];
-                m[(j, i)] = sums.normal[at];
-                at += 1;
-            }
-        }
+        let m = &sums.normal;
         // Scaled to a unit diagonal: the regressors differ by orders of magnitude.
         let scale = Vector3::from_fn(|i, _| m[(i, i)].sqrt());
         if !scale.iter().all(|s| *s > 0.0) {
