@@ -11,8 +11,8 @@
 use std::f64::consts::FRAC_PI_2;
 
 use adrc::model::{rk4, Friction, Pendubot};
-use adrc::preview::replanning::{ReplanningState, TakenFriction};
-use adrc::preview::{Replanning, ReplanningTuning};
+use adrc::preview::replanning::{ReplanningLaw, ReplanningState, TakenFriction};
+use adrc::preview::ReplanningTuning;
 use adrc::{Measurement, PhysicalParams, Schedule};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -34,14 +34,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             coulomb_velocity: 0.01,
         },
     );
-    let runner = Replanning::new(
+    let law = ReplanningLaw::new(
         &params,
         Schedule::paper(&params.betas()),
         TS,
         LIMIT,
         ReplanningTuning::default(),
     )?;
-    let law = runner.law();
     let noise = Normal::new(0.0, sigma.max(f64::MIN_POSITIVE))?;
     for seed in 1..=seeds {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);

@@ -13,6 +13,7 @@
 use std::f64::consts::FRAC_PI_2;
 
 use adrc::model::{rk4, Friction, Pendubot};
+use adrc::preview::replanning::ReplanningLaw;
 use adrc::preview::{Replanning, ReplanningTuning};
 use adrc::{Measurement, PhysicalParams, Schedule};
 
@@ -45,7 +46,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             coulomb_velocity: 0.01,
         },
     );
-    let mut controller = Replanning::new(&params, schedule, TS, LIMIT, ReplanningTuning::default())?;
+    let mut controller = Replanning::new(ReplanningLaw::new(
+        &params,
+        schedule,
+        TS,
+        LIMIT,
+        ReplanningTuning::default(),
+    )?);
     let c_f1 = adrc::Linearization::new(&params)?.flat_theta1_coefficient();
     let mut x = [FRAC_PI_2, 0.0, 0.0, 0.0];
     let mut max_ef = [0.0f64; 3];

@@ -8,6 +8,7 @@
 use std::f64::consts::FRAC_PI_2;
 
 use adrc::model::{rk4, Friction, Pendubot, State};
+use adrc::preview::replanning::ReplanningLaw;
 use adrc::preview::{Replanning, ReplanningTuning};
 use adrc::{Controller, ControllerConfig, ControllerState, Measurement, Schedule, StepError, Variant};
 
@@ -72,13 +73,15 @@ fn the_variant_is_the_replanning_controller_to_the_bit() {
     let mut x = [FRAC_PI_2, 0.0, 0.0, 0.0];
     let got = closed_loop(&mut controller, &mut x, |_, _| {});
     let mut alone = Replanning::new(
-        &ControllerConfig::default().model,
-        schedule(),
-        1e-3,
-        LIMIT,
-        ReplanningTuning::default(),
-    )
-    .unwrap();
+        ReplanningLaw::new(
+            &ControllerConfig::default().model,
+            schedule(),
+            1e-3,
+            LIMIT,
+            ReplanningTuning::default(),
+        )
+        .unwrap(),
+    );
     let plant = plant();
     let mut y = [FRAC_PI_2, 0.0, 0.0, 0.0];
     let want: Vec<u64> = (0..SAMPLES)

@@ -852,35 +852,18 @@ pub struct Replanning {
 }
 
 impl Replanning {
-    /// [`ReplanningLaw::new`], at sample 0 at the upright rest.
-    pub fn new(
-        params: &PhysicalParams,
-        schedule: Schedule,
-        sample_time: f64,
-        torque_limit: f64,
-        tuning: ReplanningTuning,
-    ) -> Result<Self, ReplanningError> {
-        Ok(Self {
-            law: Arc::new(ReplanningLaw::new(
-                params,
-                schedule,
-                sample_time,
-                torque_limit,
-                tuning,
-            )?),
+    /// `law` at sample 0, at the upright rest.
+    pub fn new(law: ReplanningLaw) -> Self {
+        Self {
+            law: Arc::new(law),
             state: ReplanningState::initial(),
             sample: 0,
-        })
+        }
     }
 
     /// The index of the next sample.
     pub fn sample_index(&self) -> u64 {
         self.sample
-    }
-
-    /// The law.
-    pub fn law(&self) -> &ReplanningLaw {
-        &self.law
     }
 
     /// The state.
@@ -1224,8 +1207,9 @@ mod tests {
     fn probed(friction: Friction) -> Replanning {
         let (params, schedule) = paper();
         let plant = Pendubot::new(&params, friction);
-        let mut controller =
-            Replanning::new(&params, schedule, 1e-3, 5.5, ReplanningTuning::default()).unwrap();
+        let mut controller = Replanning::new(
+            ReplanningLaw::new(&params, schedule, 1e-3, 5.5, ReplanningTuning::default()).unwrap(),
+        );
         let mut x = [FRAC_PI_2, 0.0, 0.0, 0.0];
         while controller.state().probe_end().is_none() {
             let sample = controller
@@ -1267,8 +1251,9 @@ mod tests {
     #[test]
     fn a_measurement_that_is_not_finite_is_refused_and_changes_nothing() {
         let (params, schedule) = paper();
-        let mut controller =
-            Replanning::new(&params, schedule, 1e-3, 5.5, ReplanningTuning::default()).unwrap();
+        let mut controller = Replanning::new(
+            ReplanningLaw::new(&params, schedule, 1e-3, 5.5, ReplanningTuning::default()).unwrap(),
+        );
         let at_rest = Measurement {
             theta1: FRAC_PI_2,
             theta2: 0.0,
