@@ -95,6 +95,12 @@ fn the_quick_suite_runs_every_family_for_every_controller() {
             "{parameter} {value}"
         );
     }
+    // An actuator that goes twice the way to the command each sample (r = 2) leaves
+    // a mode at the Nyquist frequency undamped: the replanning controller commands
+    // nothing there on its viscous path, and passes with the paper's ADRC.
+    for c in ["adrc", "preview", "replanning"] {
+        assert_eq!(verdict(c, "r", "2"), "true", "{c}");
+    }
     assert_eq!(verdict("adrc", "viscous1", "0.09"), "true");
     assert_eq!(verdict("adrc", "m2", "1.25"), "true");
     assert_eq!(verdict("adrc", "m2", "0.75"), "true");

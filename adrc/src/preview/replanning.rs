@@ -45,6 +45,13 @@
 //!    long to deliver, and every torque is the same whether it took all of it or
 //!    none: the result is a function of the inputs alone.
 //!
+//! 7. **No command at the Nyquist frequency** on the probe and the viscous
+//!    path ([`ReplanningTuning::average_command`]): the torque commanded is
+//!    c_k = (u_k + u_{k−1}) / 2 of the law's u (docs/FRICTION.md, (F-N1)), whose
+//!    zero at z = −1 leaves an actuator's mode there undriven. The Coulomb path
+//!    commands u_k itself: its plans and trackers act on the torque of the
+//!    sample they command.
+//!
 //! The estimate (4) drives the viscous path too. Every plan is computed in the
 //! sample that decides it (the schedule's plan at the end of the probe: tenths of
 //! a second to a second; a replan 10–80 ms): in lockstep the results are exact,
@@ -140,6 +147,10 @@ pub struct ReplanningTuning {
     /// exact angles), and below the 0.0038 N·m that the preview's tracker already
     /// loses.
     pub min_coulomb: f64,
+    /// On the probe and the viscous path, command the mean of the law's last two
+    /// torques (module docs, 7) instead of the last: no command at the Nyquist
+    /// frequency, for half a sample of lag.
+    pub average_command: bool,
 }
 
 impl Default for ReplanningTuning {
@@ -168,6 +179,7 @@ impl Default for ReplanningTuning {
             latency: 0.02,
             q_push: 1e-3,
             min_coulomb: 0.002,
+            average_command: true,
         }
     }
 }
@@ -332,6 +344,8 @@ enum Handover {
 pub struct ProbingState {
     probe: ProbeState,
     sums: CoulombSums,
+    /// The law's torque u_{k−1} of the last sample (module docs, 7).
+    previous_law_torque: f64,
 }
 
 /// A recovery: the sample it began at, and whether it follows a plan (the
@@ -356,6 +370,8 @@ pub struct FollowingState {
     pending: Option<(u64, Handover)>,
     /// Replans decided, taken or refused.
     replans: u64,
+    /// The law's torque u_{k−1} of the last sample (module docs, 7).
+    previous_law_torque: f64,
 }
 
 /// All that changes in the replanning controller from sample to sample, with the
@@ -377,6 +393,7 @@ impl ReplanningState {
         Self::Probing(Box::new(ProbingState {
             probe: ProbeState::INITIAL,
             sums: CoulombSums::default(),
+            previous_law_torque: 0.0,
         }))
     }
 
@@ -458,6 +475,34 @@ impl ReplanningState {
             Self::Probing(_) => None,
             Self::Following(f) => Some(f),
         }
+    }
+
+    /// The law's torque of the last sample, u_{k−1} (module docs, 7).
+    fn previous_law_torque(&self) -> f64 {
+        match self {
+            Self::Probing(p) => p.previous_law_torque,
+            Self::Following(f) => f.previous_law_torque,
+        }
+    }
+
+    /// Keeps `u` as the law's torque of the last sample for the next.
+    fn set_previous_law_torque(&mut self, u: f64) {
+        match self {
+            Self::Probing(p) => p.previous_law_torque = u,
+            Self::Following(f) => f.previous_law_torque = u,
+        }
+    }
+}
+
+/// The torque commanded from the law's u_k and u_{k−1}: their mean where
+/// `average` (module docs, 7; docs/FRICTION.md (F-N1)), whose zero at z = −1 puts
+/// nothing at the Nyquist frequency into the actuator; else u_k. Within the limit
+/// whenever both are.
+fn commanded_torque(u: f64, previous_u: f64, average: bool) -> f64 {
+    if average {
+        0.5 * (u + previous_u)
+    } else {
+        u
     }
 }
 
@@ -592,7 +637,7 @@ impl ReplanningLaw {
                 state = ReplanningState::Following(Box::new(following));
             }
         }
-        let (tau1, x_bar) = match &mut state {
+        let (law_torque, x_bar) = match &mut state {
             ReplanningState::Probing(p) => {
                 self.estimator.update(&mut p.sums, m.theta1, m.theta2);
                 let (sample, probe, x_bar) = self.probe.prepare(k, &p.probe, m)?;
@@ -601,9 +646,12 @@ impl ReplanningLaw {
             }
             ReplanningState::Following(f) => (f.decide(k, m, self)?, [0.0; 5]),
         };
-        if !tau1.is_finite() {
+        if !law_torque.is_finite() {
             return Err(StepError::NonFiniteTorque);
         }
+        let average = self.tuning.average_command && state.takes_coulomb() != Some(true);
+        let tau1 = commanded_torque(law_torque, state.previous_law_torque(), average);
+        state.set_previous_law_torque(law_torque);
         let flat_output = self.c_f1 * (m.theta1 - FRAC_PI_2) + m.theta2;
         let flat_reference = self.flat_reference(k);
         let sample = Sample {
@@ -649,7 +697,11 @@ impl ReplanningLaw {
             ReplanningState::Probing(p) => {
                 let takeover = self.counts.takeover;
                 let handed = p.probe.handed.is_none_or(|h| h <= k && h <= takeover);
-                let fine = all_finite(&p.probe.estimate) && p.sums.is_finite() && handed && k <= takeover;
+                let fine = all_finite(&p.probe.estimate)
+                    && p.sums.is_finite()
+                    && handed
+                    && k <= takeover
+                    && self.within_limit(p.previous_law_torque);
                 fine.then_some(ReplanningState::Probing(p)).ok_or(invalid)
             }
             ReplanningState::Following(mut f) => {
@@ -658,6 +710,7 @@ impl ReplanningLaw {
                 };
                 let in_place = (0.0..=LARGEST_FRICTION).contains(&value)
                     && all_finite(&f.estimate)
+                    && self.within_limit(f.previous_law_torque)
                     && f.probe_end <= k
                     && f.recovery.is_none_or(|(since, _)| since <= k)
                     && f.pending.as_ref().is_none_or(|(h, _)| *h > k)
@@ -682,6 +735,12 @@ impl ReplanningLaw {
                 Ok(ReplanningState::Following(f))
             }
         }
+    }
+
+    /// Whether `tau` is a torque the law can have commanded: finite and within
+    /// the torque limit.
+    fn within_limit(&self, tau: f64) -> bool {
+        tau.abs() <= self.torque_limit
     }
 
     /// The tracker of `replan` built again from its plan, if it is missing or
@@ -793,6 +852,7 @@ impl ReplanningLaw {
             recovery: None,
             pending: None,
             replans: 0,
+            previous_law_torque: p.previous_law_torque,
         })
     }
 
@@ -1246,6 +1306,71 @@ mod tests {
         });
         assert_eq!(stuck.state().probe_end(), Some(3200));
         assert!((stuck.state().coulomb_estimate().unwrap() - 0.0304).abs() < 1e-5);
+    }
+
+    /// The largest |a_k − c_k| over samples 1500–3000 (after the probe, before the
+    /// first move) of the frictionless Pendubot driven through an actuator that
+    /// goes twice the way to the command each sample, a_k = 2 c_k − a_{k−1} (the
+    /// suite's torque response r = 2, whose pole is at z = −1).
+    fn alternation_at_r_2(tuning: ReplanningTuning) -> f64 {
+        let (params, schedule) = paper();
+        let plant = Pendubot::new(&params, smooth_frictionless());
+        let mut controller =
+            Replanning::new(ReplanningLaw::new(&params, schedule, 1e-3, 5.5, tuning).unwrap());
+        let (mut x, mut applied, mut largest) = ([FRAC_PI_2, 0.0, 0.0, 0.0], 0.0, 0.0_f64);
+        for k in 0..3000 {
+            let command = controller
+                .step(Measurement {
+                    theta1: x[0],
+                    theta2: x[1],
+                })
+                .unwrap()
+                .tau1;
+            applied = 2.0 * command - applied;
+            if k >= 1500 {
+                largest = largest.max((applied - command).abs());
+            }
+            rk4(&plant, &mut x, applied.clamp(-5.5, 5.5), 0.0, 1e-3, 4);
+        }
+        assert_eq!(controller.state().takes_coulomb(), Some(false));
+        largest
+    }
+
+    #[test]
+    fn the_viscous_path_commands_nothing_at_the_nyquist_frequency() {
+        // The probe's handover to the free law steps the law's torque by several
+        // N·m: commanded as it is, the step leaves the actuator alternating about
+        // the command with the step's amplitude, undamped.
+        let stepped = alternation_at_r_2(ReplanningTuning {
+            average_command: false,
+            ..ReplanningTuning::default()
+        });
+        assert!(stepped > 1.0, "{stepped}");
+        // The mean of the last two has a zero at z = -1: the actuator applies the
+        // law's torque, and follows the command to within half a step of it.
+        let averaged = alternation_at_r_2(ReplanningTuning::default());
+        assert!(averaged < 0.05, "{averaged}");
+    }
+
+    #[test]
+    fn a_state_with_a_torque_beyond_the_limit_is_refused() {
+        let (params, schedule) = paper();
+        let law = ReplanningLaw::new(&params, schedule, 1e-3, 5.5, ReplanningTuning::default()).unwrap();
+        let mut state = ReplanningState::initial();
+        assert!(law.accept(0, state.clone()).is_ok());
+        for beyond in [5.6, f64::NAN] {
+            state.set_previous_law_torque(beyond);
+            assert_eq!(
+                law.accept(0, state.clone()),
+                Err(StepError::InvalidState),
+                "{beyond}"
+            );
+        }
+        let probed = probed(smooth_frictionless());
+        let (k, mut following) = (probed.sample_index(), probed.state().clone());
+        assert!(law.accept(k, following.clone()).is_ok());
+        following.set_previous_law_torque(-5.6);
+        assert_eq!(law.accept(k, following), Err(StepError::InvalidState));
     }
 
     #[test]

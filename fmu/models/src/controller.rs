@@ -303,9 +303,9 @@ fn inputs(values: &Values) -> (Measurement, f64, f64) {
 
 impl Model for AdrcModel {
     type State = Option<ControllerState>;
-    /// 3: the controller state carries the replanning variant's part (2: the
-    /// preview variant's).
-    const STATE_VERSION: u32 = 3;
+    /// 4: the replanning variant's part keeps the law's last torque (3: it
+    /// carries the replanning variant's part; 2: the preview variant's).
+    const STATE_VERSION: u32 = 4;
 
     fn description() -> ModelDescription {
         description()
