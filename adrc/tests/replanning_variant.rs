@@ -2,8 +2,9 @@
 //! "replanning"`) on a Pendubot with joint-2 Coulomb friction, in closed loop:
 //! it is the replanning controller ([`Replanning`]) to the bit, a state taken while
 //! a replan is pending or followed continues to the bit (in the same controller
-//! and in a fresh one, which builds the plans' trackers again), and a sample
-//! committed with another applied torque is advanced with that torque.
+//! and in a fresh one, which builds the plans' trackers again), so does one taken
+//! while the viscous path's tracker is built in pieces (on a viscous joint 2), and
+//! a sample committed with another applied torque is advanced with that torque.
 
 use std::f64::consts::FRAC_PI_2;
 
@@ -42,6 +43,18 @@ fn plant() -> Pendubot {
     )
 }
 
+/// A plant with a joint-2 viscous friction of 0.012 N·m·s/rad (a row of the
+/// suite, on which the controller builds its tracker in pieces after the probe).
+fn viscous_plant() -> Pendubot {
+    Pendubot::new(
+        &ControllerConfig::default().model,
+        Friction {
+            viscous: [0.0, 0.012],
+            ..Friction::default()
+        },
+    )
+}
+
 fn measured(x: &State) -> Measurement {
     Measurement {
         theta1: x[0],
@@ -51,17 +64,22 @@ fn measured(x: &State) -> Measurement {
 
 /// Runs `controller` in closed loop from `x` at its sample to [`SAMPLES`]; the
 /// torques' bits, and `at` called before each sample.
-fn closed_loop(
+fn closed_loop(controller: &mut Controller, x: &mut State, at: impl FnMut(&Controller, &State)) -> Vec<u64> {
+    closed_loop_on(&plant(), controller, x, at)
+}
+
+/// [`closed_loop`] on `plant`.
+fn closed_loop_on(
+    plant: &Pendubot,
     controller: &mut Controller,
     x: &mut State,
     mut at: impl FnMut(&Controller, &State),
 ) -> Vec<u64> {
-    let plant = plant();
     let mut taus = Vec::new();
     while controller.sample_index() < SAMPLES {
         at(controller, x);
         let tau = controller.step(measured(x)).unwrap().tau1;
-        rk4(&plant, x, tau, 0.0, 1e-3, 4);
+        rk4(plant, x, tau, 0.0, 1e-3, 4);
         taus.push(tau.to_bits());
     }
     taus
@@ -135,6 +153,44 @@ fn a_state_taken_mid_replan_continues_to_the_bit() {
             );
         }
     }
+}
+
+#[test]
+fn a_state_taken_while_the_tracker_is_built_continues_to_the_bit() {
+    let plant = viscous_plant();
+    let mut controller = Controller::new(&config(), schedule()).unwrap();
+    let mut x = [FRAC_PI_2, 0.0, 0.0, 0.0];
+    // The first sample of the build, one in its middle and its last.
+    let mut building = Vec::new();
+    let want = closed_loop_on(&plant, &mut controller, &mut x, |c, x| {
+        if c.state().replanning.as_ref().unwrap().builds_tracker() {
+            building.push((c.state().clone(), *x));
+        }
+    });
+    assert_eq!(building.len(), 500, "samples of the hold law");
+    let mut fresh = Controller::new(&config(), schedule()).unwrap();
+    for (state, x) in [&building[0], &building[250], &building[499]] {
+        let from = state.sample as usize;
+        for (which, c) in [("the same", &mut controller), ("a fresh", &mut fresh)] {
+            c.set_state(state.clone()).unwrap();
+            let mut x = *x;
+            let again = closed_loop_on(&plant, c, &mut x, |_, _| {});
+            assert_eq!(
+                &want[from..],
+                &again[..],
+                "from sample {from}, in {which} controller"
+            );
+        }
+    }
+    // A state whose build is due after the probe's takeover is not one of this
+    // controller's (serialized and edited as a client could).
+    let (state, _) = &building[0];
+    let mut json = serde_json::to_value(state).unwrap();
+    let build = &mut json["replanning"]["Following"]["build"];
+    assert!(build["takeover"].is_u64(), "{build}");
+    build["takeover"] = serde_json::json!(3300);
+    let edited: ControllerState = serde_json::from_value(json).unwrap();
+    assert_eq!(controller.set_state(edited), Err(StepError::InvalidState));
 }
 
 #[test]

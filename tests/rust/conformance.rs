@@ -2,7 +2,8 @@
 //! through every face of the controller gives the in-process trace to the bit,
 //! for each variant of the controller (the paper's, `preview` and `replanning`;
 //! `replanning` on a plant with joint-2 Coulomb friction, so that its plan through
-//! stick and slip and its replans go through every face):
+//! stick and slip and its replans go through every face, and on one with viscous
+//! friction, so that its tracker built in pieces does):
 //!
 //! - in process ([`lockstep::InProcess`]);
 //! - the controller FMU through its C ABI ([`fmu_import::ControllerFmu`]);
@@ -28,23 +29,54 @@ use service::link::{Pacing, ServiceLink};
 use service::zenoh_config::ZenohOptions;
 use service::zenoh_server::ZenohServer;
 
-/// Every variant of the controller, each checked on every face.
-const VARIANTS: [Variant; 3] = [Variant::Paper, Variant::Preview, Variant::Replanning];
+/// A variant of the controller on a plant with a joint-2 friction.
+#[derive(Debug, Clone, Copy)]
+struct Case {
+    variant: Variant,
+    /// Joint 2's Coulomb friction (N·m, smoothed at 0.01 rad/s as in the suite).
+    coulomb2: f64,
+    /// Joint 2's viscous friction (N·m·s/rad).
+    viscous2: f64,
+}
 
-/// The joint-2 Coulomb friction of the plant the replanning variant runs on (N·m):
-/// a row of the robustness suite's, on which it replans after slips.
-const REPLANNING_COULOMB2: f64 = 0.0152;
+/// Every variant of the controller, each checked on every face. `replanning` runs
+/// on two rows of the robustness suite: a Coulomb friction, on which it replans
+/// after slips, and a viscous one, on which it builds its tracker in pieces.
+const CASES: [Case; 4] = [
+    Case {
+        variant: Variant::Paper,
+        coulomb2: 0.0,
+        viscous2: 0.0,
+    },
+    Case {
+        variant: Variant::Preview,
+        coulomb2: 0.0,
+        viscous2: 0.0,
+    },
+    Case {
+        variant: Variant::Replanning,
+        coulomb2: 0.0152,
+        viscous2: 0.0,
+    },
+    Case {
+        variant: Variant::Replanning,
+        coulomb2: 0.0,
+        viscous2: 0.012,
+    },
+];
 
 /// The reference: the in-process run of the paper's experiment with the
-/// controller's `variant`. For `replanning`, the plant has the joint-2 Coulomb
-/// friction [`REPLANNING_COULOMB2`] (smoothed at 0.01 rad/s, as in the suite), and
-/// the controller the suite's torque limit, 5.5 N·m.
-fn reference(variant: Variant) -> (ExperimentConfig, Trace) {
+/// controller's variant and the plant's joint-2 friction of `case`. For
+/// `replanning` the controller has the suite's torque limit, 5.5 N·m.
+fn reference(case: Case) -> (ExperimentConfig, Trace) {
     let mut config = ExperimentConfig::default();
-    config.controller.variant = variant;
-    if variant == Variant::Replanning {
+    config.controller.variant = case.variant;
+    if case.variant == Variant::Replanning {
         config.controller.torque_limit = Some(5.5);
-        config.plant.friction.coulomb[1] = REPLANNING_COULOMB2;
+    }
+    config.plant.friction.coulomb[1] = case.coulomb2;
+    config.plant.friction.viscous[1] = case.viscous2;
+    if case.coulomb2 != 0.0 {
         config.plant.friction.coulomb_velocity = 0.01;
     }
     let controller = config.controller().unwrap();
@@ -85,11 +117,11 @@ fn unpacked(md: &modeldesc::ModelDescription) -> (tempfile::TempDir, std::sync::
 
 #[test]
 fn in_process_is_the_documented_loop() {
-    for variant in VARIANTS {
-        let (config, want) = reference(variant);
+    for case in CASES {
+        let (config, want) = reference(case);
         let by_hand = integration_tests::lockstep_by_hand(&config);
         assert_same_trace(
-            &format!("the loop of the public APIs ({variant:?})"),
+            &format!("the loop of the public APIs ({case:?})"),
             &want,
             &Trace { rows: by_hand },
         );
@@ -99,12 +131,12 @@ fn in_process_is_the_documented_loop() {
 #[test]
 fn the_controller_fmu() {
     let (_dir, fmu) = unpacked(&fmu_models::controller::description());
-    for variant in VARIANTS {
-        let (config, want) = reference(variant);
+    for case in CASES {
+        let (config, want) = reference(case);
         let parameters = fmu_models::controller::parameters(&config.controller, &config.schedule()).unwrap();
         let mut link = ControllerFmu::new(&fmu, &parameters, config.controller.sample_time).unwrap();
         let got = run(&config, &mut link).unwrap().trace;
-        assert_same_trace(&format!("the controller FMU ({variant:?})"), &want, &got);
+        assert_same_trace(&format!("the controller FMU ({case:?})"), &want, &got);
     }
 }
 
@@ -132,24 +164,25 @@ fn initialised(
 
 #[test]
 fn the_plant_fmu_and_the_controller_fmu() {
-    for variant in VARIANTS {
-        the_plant_fmu_and_the_controller_fmu_with(variant);
+    for case in CASES {
+        the_plant_fmu_and_the_controller_fmu_with(case);
     }
 }
 
-fn the_plant_fmu_and_the_controller_fmu_with(variant: Variant) {
-    let (config, want) = reference(variant);
+fn the_plant_fmu_and_the_controller_fmu_with(case: Case) {
+    let (config, want) = reference(case);
     let (_c, controller_fmu) = unpacked(&fmu_models::controller::description());
     let (_p, plant_fmu) = unpacked(&fmu_models::plant::description());
     // Both at their start values (the paper's controller and plant), but the
     // controller's variant, and for `replanning` the torque limit and the plant's
     // friction.
-    let index = adrc::interface::variant_index(variant);
+    let index = adrc::interface::variant_index(case.variant);
     let limit = [("torque_limit", config.controller.torque_limit.unwrap_or(0.0))];
     let friction = config.plant.friction;
     let joint2 = [
         ("coulomb2", friction.coulomb[1]),
         ("coulomb_velocity", friction.coulomb_velocity),
+        ("viscous2", friction.viscous[1]),
     ];
     let mut controller = initialised(&controller_fmu, "controller", &[("variant", index)], &limit);
     let mut plant = initialised(&plant_fmu, "plant", &[], &joint2);
@@ -182,7 +215,7 @@ fn the_plant_fmu_and_the_controller_fmu_with(variant: Variant) {
         rows.push(TraceRow::new(t, m, &x, sample));
     }
     assert_same_trace(
-        &format!("the plant FMU with the controller FMU ({variant:?})"),
+        &format!("the plant FMU with the controller FMU ({case:?})"),
         &want,
         &Trace { rows },
     );
@@ -192,13 +225,13 @@ const TIMEOUT: Duration = Duration::from_secs(5);
 
 #[test]
 fn the_service_over_zenoh() {
-    for variant in VARIANTS {
-        the_service_over_zenoh_with(variant);
+    for case in CASES {
+        the_service_over_zenoh_with(case);
     }
 }
 
-fn the_service_over_zenoh_with(variant: Variant) {
-    let (config, want) = reference(variant);
+fn the_service_over_zenoh_with(case: Case) {
+    let (config, want) = reference(case);
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
         .local_addr()
@@ -227,18 +260,18 @@ fn the_service_over_zenoh_with(variant: Variant) {
     let got = run(&config, &mut link).unwrap().trace;
     drop(link);
     server.shutdown().unwrap();
-    assert_same_trace(&format!("the service over zenoh ({variant:?})"), &want, &got);
+    assert_same_trace(&format!("the service over zenoh ({case:?})"), &want, &got);
 }
 
 #[test]
 fn the_service_over_iceoryx2() {
-    for variant in VARIANTS {
-        the_service_over_iceoryx2_with(variant);
+    for case in CASES {
+        the_service_over_iceoryx2_with(case);
     }
 }
 
-fn the_service_over_iceoryx2_with(variant: Variant) {
-    let (config, want) = reference(variant);
+fn the_service_over_iceoryx2_with(case: Case) {
+    let (config, want) = reference(case);
     let options = Iceoryx2Options {
         prefix: Some(format!("adrcconf{}_", std::process::id())),
         busy_poll: false,
@@ -257,5 +290,5 @@ fn the_service_over_iceoryx2_with(variant: Variant) {
     let got = run(&config, &mut link).unwrap().trace;
     drop(link);
     server.shutdown().unwrap();
-    assert_same_trace(&format!("the service over iceoryx2 ({variant:?})"), &want, &got);
+    assert_same_trace(&format!("the service over iceoryx2 ({case:?})"), &want, &got);
 }

@@ -52,10 +52,24 @@
 //!    commands u_k itself: its plans and trackers act on the torque of the
 //!    sample they command.
 //!
-//! The estimate (4) drives the viscous path too. Every plan is computed in the
-//! sample that decides it (the schedule's plan at the end of the probe: tenths of
-//! a second to a second; a replan 10–80 ms): in lockstep the results are exact,
-//! and a rig in wall-clock time would wait there. The plans use
+//! 8. **The viscous path's tracker is built in pieces.** The tracker for b̂ (the
+//!    stable inversion with b̂ and the TV-LQR along it, some 45 ms) is a
+//!    [`TrackerJob`] done a share a sample over
+//!    [`ReplanningTuning::viscous_build`] after the probe's end, at most until the
+//!    probe's takeover. Until then a hold law drives: the LQR of the model with
+//!    b̂ at the schedule's first rest, with the tracker's weights for b̂ (one
+//!    DARE), about the reference of b̂ = 0 (built with the controller), and the
+//!    estimate predicted by the model with b̂. The schedule rests there, so that is
+//!    the tracker for b̂ but for its gains' convergence and the pre-action of the
+//!    first move. At the sample after the build the tracker for b̂ takes over
+//!    (the estimate is absolute, so nothing is translated). The shares change
+//!    when the work is done, never what it computes, and a job behind at its
+//!    takeover is finished there.
+//!
+//! The estimate (4) drives the viscous path too. Every plan of the Coulomb path is
+//! computed in the sample that decides it (the schedule's plan at the end of the
+//! probe: tenths of a second to a second; a replan 10–80 ms): in lockstep the
+//! results are exact, and a rig in wall-clock time would wait there. The plans use
 //! [`Trigonometry::SumIdentities`]; the estimate and its prediction keep the exact
 //! trigonometry.
 //!
@@ -74,7 +88,7 @@
 
 use std::f64::consts::FRAC_PI_2;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, PoisonError};
 
 use nalgebra::{DMatrix, DVector, Matrix1x4, Matrix4, SMatrix, Vector4};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -82,10 +96,10 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use super::guessed::{GuessError, GuessedProbe, ProbeState};
 use super::identify::{CoulombEstimator, CoulombSums, Probe};
 use super::plan::{Plan, PlanError, PlanSearch, PlanTuning, Planner};
-use super::probing::{taken_viscous, viscous_weights, ProbingPreview};
+use super::probing::{taken_viscous, viscous_weights, ProbingPreview, UNITS_PER_POINT};
 use super::tracker::{
-    hold, stable_inversion, state_weight, Estimate, PreviewError, PreviewLqr, PreviewTuning, Reference,
-    TrackerSpec,
+    cost, hold, stable_inversion, state_weight, Estimate, PreviewError, PreviewLqr, PreviewTuning, Reference,
+    TrackerJob, TrackerSpec,
 };
 use crate::finite::{all_finite, finite_measurement};
 use crate::model::{rk4, Friction, Pendubot, State, Trigonometry};
@@ -151,6 +165,10 @@ pub struct ReplanningTuning {
     /// torques (module docs, 7) instead of the last: no command at the Nyquist
     /// frequency, for half a sample of lag.
     pub average_command: bool,
+    /// The viscous path's tracker for b̂ ≠ 0 is built over this long after the
+    /// probe's end (s; module docs, 8), while the hold law drives; 0, or too long
+    /// to end before the probe's takeover: at once.
+    pub viscous_build: f64,
 }
 
 impl Default for ReplanningTuning {
@@ -180,6 +198,7 @@ impl Default for ReplanningTuning {
             q_push: 1e-3,
             min_coulomb: 0.002,
             average_command: true,
+            viscous_build: 0.5,
         }
     }
 }
@@ -314,7 +333,8 @@ struct ScheduleLaw {
     /// The model told the friction (exact trigonometry): the estimate's. The plans
     /// use it with the sum identities.
     told: Pendubot,
-    tracker: PreviewLqr,
+    /// Shared with the viscous build that made it (module docs, 8).
+    tracker: Arc<PreviewLqr>,
     gains: RestGains,
 }
 
@@ -348,6 +368,39 @@ pub struct ProbingState {
     previous_law_torque: f64,
 }
 
+/// The viscous path's tracker for b̂ in the making (module docs, 8).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct ViscousBuild {
+    /// The first sample the tracker for b̂ drives.
+    takeover: u64,
+    /// The law that drives until then.
+    hold: Derived<HoldLaw>,
+    /// The job, shared by the state's copies: how far it has got changes when
+    /// the work is done, never what it gives.
+    job: Derived<Mutex<BuildJob>>,
+}
+
+/// The law that holds the schedule's first rest while the tracker for b̂ is built
+/// (module docs, 8).
+#[derive(Debug)]
+struct HoldLaw {
+    /// The model with b̂ (exact trigonometry): the estimate's prediction.
+    told: Pendubot,
+    /// K of τ1 = τ*_k − K (x̂ − x*_k) − d̂1, the LQR of `told` at the rest.
+    gain: Matrix1x4<f64>,
+}
+
+/// Where a [`ViscousBuild`]'s job is.
+#[derive(Debug)]
+enum BuildJob {
+    /// In pieces.
+    Working(Box<TrackerJob>),
+    /// Done: the tracker, shared with the schedule's law that takes it.
+    Built(Arc<PreviewLqr>),
+    /// The job failed: the schedule's law cannot be built.
+    Failed,
+}
+
 /// A recovery: the sample it began at, and whether it follows a plan (the
 /// tracker's; `false`: the catch law holds).
 type Recovery = (u64, bool);
@@ -372,6 +425,9 @@ pub struct FollowingState {
     replans: u64,
     /// The law's torque u_{k−1} of the last sample (module docs, 7).
     previous_law_torque: f64,
+    /// For a viscous b̂ ≠ 0, until its law takes over: its tracker in the making,
+    /// while `schedule` is the law for b̂ = 0 (module docs, 8).
+    build: Option<ViscousBuild>,
 }
 
 /// All that changes in the replanning controller from sample to sample, with the
@@ -400,6 +456,12 @@ impl ReplanningState {
     /// The sample at which the probe ended, once it has.
     pub fn probe_end(&self) -> Option<u64> {
         self.following().map(|f| f.probe_end)
+    }
+
+    /// Whether the tracker for a viscous b̂ is still being built, the hold law
+    /// driving (module docs, 8).
+    pub fn builds_tracker(&self) -> bool {
+        self.following().is_some_and(|f| f.build.is_some())
     }
 
     /// The friction the probe decided on, once it has ended.
@@ -494,6 +556,77 @@ impl ReplanningState {
     }
 }
 
+/// One sample's share of `build`'s job: at most `budget` work units. The job is
+/// shared by the state's copies, so a copy that is dropped (a sample refused and
+/// rolled back) may have done some of it: that changes when the work is done,
+/// never what it gives.
+fn build_share(build: &ViscousBuild, budget: u64) {
+    let Ok(cell) = build.job.get() else { return };
+    let mut job = cell.lock().unwrap_or_else(PoisonError::into_inner);
+    if let BuildJob::Working(working) = &mut *job {
+        let mut budget = budget;
+        match working.work(&mut budget) {
+            Ok(false) => {}
+            Ok(true) => *job = finish(std::mem::replace(&mut *job, BuildJob::Failed)),
+            // A job that failed is finished with its error.
+            Err(_) => *job = BuildJob::Failed,
+        }
+    }
+}
+
+/// `job` run to its end: [`BuildJob::Built`] or [`BuildJob::Failed`]. A job in
+/// [`BuildJob::Working`] has not failed (one that fails becomes
+/// [`BuildJob::Failed`]).
+fn finish(job: BuildJob) -> BuildJob {
+    match job {
+        BuildJob::Working(working) => match working.run() {
+            Ok(tracker) => BuildJob::Built(Arc::new(tracker)),
+            Err(_) => BuildJob::Failed,
+        },
+        done => done,
+    }
+}
+
+/// The tracker of `build`, its job finished here if it is behind (module docs,
+/// 8); `NoPlan` if it failed.
+fn finished_build(build: &ViscousBuild) -> Result<Arc<PreviewLqr>, StepError> {
+    let cell = build.job.get()?;
+    let mut job = cell.lock().unwrap_or_else(PoisonError::into_inner);
+    *job = finish(std::mem::replace(&mut *job, BuildJob::Failed));
+    match &*job {
+        BuildJob::Built(tracker) => Ok(Arc::clone(tracker)),
+        _ => Err(StepError::NoPlan),
+    }
+}
+
+/// K = (r + ψᵀPψ)⁻¹ ψᵀPΦ of the infinite-horizon LQR of x_{k+1} = Φ x_k + ψ u_k
+/// with the weights `q` and `r`, P the DARE's solution.
+fn lqr_gain(
+    phi: &Matrix4<f64>,
+    psi: &Vector4<f64>,
+    q: &Matrix4<f64>,
+    r: f64,
+) -> Result<Matrix1x4<f64>, crate::riccati::RiccatiError> {
+    let to_d = |m: &Matrix4<f64>| DMatrix::from_fn(4, 4, |i, j| m[(i, j)]);
+    let p = dare(
+        &to_d(phi),
+        &DMatrix::from_fn(4, 1, |i, _| psi[i]),
+        &to_d(q),
+        &DMatrix::from_element(1, 1, r),
+    )?;
+    let p = Matrix4::from_fn(|i, j| p[(i, j)]);
+    Ok(psi.transpose() * p * phi / (r + (psi.transpose() * p * psi)[0]))
+}
+
+/// The hold law's torque at sample `kk` of `tracker`'s reference (module docs, 8):
+/// τ*_kk − K (x − x*_kk) − d1, within the limit.
+fn held_torque(hold: &HoldLaw, tracker: &PreviewLqr, kk: u64, x: &[f64], d1: f64, limit: f64) -> f64 {
+    let reference = tracker.reference();
+    let i = reference.index(kk);
+    let dx = deviation(x, &reference.states[i]);
+    (reference.torques[i] - (hold.gain * dx)[0] - d1).clamp(-limit, limit)
+}
+
 /// The torque commanded from the law's u_k and u_{k−1}: their mean where
 /// `average` (module docs, 7; docs/FRICTION.md (F-N1)), whose zero at z = −1 puts
 /// nothing at the Nyquist frequency into the actuator; else u_k. Within the limit
@@ -538,6 +671,8 @@ pub struct ReplanningLaw {
     estimator: CoulombEstimator,
     /// The settings' times in samples.
     counts: SampleCounts,
+    /// The schedule's law for b̂ = 0, built with the controller (module docs, 8).
+    frictionless: Derived<ScheduleLaw>,
 }
 
 /// The times of [`ReplanningTuning`] and of the probe, in samples.
@@ -553,6 +688,11 @@ struct SampleCounts {
     latency: u64,
     /// [`ReplanningTuning::horizon`].
     horizon: usize,
+    /// [`ReplanningTuning::viscous_build`].
+    viscous_build: u64,
+    /// The work units (`super::tracker::cost`) a sample of the viscous build may
+    /// do.
+    build_budget: u64,
 }
 
 /// The deviation of the first four of `x` from `from`.
@@ -562,8 +702,8 @@ fn deviation(x: &[f64], from: &State) -> Vector4<f64> {
 
 impl ReplanningLaw {
     /// The controller of `params` for `schedule` at `sample_time`, with the
-    /// command limit `torque_limit`. The probe's plan and the schedule's inversion
-    /// are made here (a few hundred ms).
+    /// command limit `torque_limit`. The probe's plan, the schedule's inversion and
+    /// the schedule's law for b̂ = 0 are made here (a few hundred ms).
     pub fn new(
         params: &PhysicalParams,
         schedule: Schedule,
@@ -589,8 +729,13 @@ impl ReplanningLaw {
             every: samples(tuning.every) as u64,
             latency: samples(tuning.latency).max(1.0) as u64,
             horizon: samples(tuning.horizon) as usize,
+            viscous_build: samples(tuning.viscous_build) as u64,
+            // The preview's sizing (`super::probing`): room for twelve Newton
+            // iterations a point, and the two DAREs.
+            build_budget: (inversion.states.len() as u64 * UNITS_PER_POINT + 2 * cost::DARE)
+                .div_ceil(samples(tuning.viscous_build).max(1.0) as u64),
         };
-        Ok(Self {
+        let mut law = Self {
             id: NEXT_LAW.fetch_add(1, Ordering::Relaxed),
             tuning,
             params: *params,
@@ -603,7 +748,10 @@ impl ReplanningLaw {
             inversion,
             probe,
             counts,
-        })
+            frictionless: Derived(None),
+        };
+        law.frictionless = Derived::new(law.id, law.schedule_law(TakenFriction::Viscous(0.0))?);
+        Ok(law)
     }
 
     /// Checks what [`Self::new`] can check without building anything (as
@@ -633,9 +781,12 @@ impl ReplanningLaw {
         let mut state = state.clone();
         if let ReplanningState::Probing(p) = &state {
             if self.probe_ends(k, p) {
-                let following = self.following(k, p).map_err(|_| StepError::NoPlan)?;
+                let following = self.following(k, p)?;
                 state = ReplanningState::Following(Box::new(following));
             }
+        }
+        if let ReplanningState::Following(f) = &mut state {
+            self.take_over_when_built(k, f)?;
         }
         let (law_torque, x_bar) = match &mut state {
             ReplanningState::Probing(p) => {
@@ -676,6 +827,9 @@ impl ReplanningLaw {
             }
             ReplanningState::Following(f) => {
                 f.predict(tau1, self)?;
+                if let Some(build) = &f.build {
+                    build_share(build, self.counts.build_budget);
+                }
                 all_finite(&f.estimate)
             }
         };
@@ -718,7 +872,20 @@ impl ReplanningLaw {
                 if !in_place {
                     return Err(invalid);
                 }
-                if f.schedule.of(self.id).is_none() {
+                if let Some(build) = f.build.as_mut() {
+                    // Only a viscous b̂ ≠ 0 is built, and before the probe's takeover.
+                    let viscous = matches!(f.taken, TakenFriction::Viscous(b) if b > 0.0);
+                    if !viscous || build.takeover < k || build.takeover >= self.counts.takeover {
+                        return Err(invalid);
+                    }
+                    if build.job.of(self.id).is_none() {
+                        build.job = Derived::new(self.id, Mutex::new(self.build_job(f.taken)?));
+                    }
+                    if build.hold.of(self.id).is_none() {
+                        build.hold = Derived::new(self.id, self.hold_law(f.taken)?);
+                    }
+                    f.schedule = self.frictionless.clone();
+                } else if f.schedule.of(self.id).is_none() {
                     let law = self.schedule_law(f.taken).map_err(|_| StepError::NoPlan)?;
                     f.schedule = Derived::new(self.id, law);
                 }
@@ -837,23 +1004,94 @@ impl ReplanningLaw {
         }
     }
 
-    /// The end of the probe at sample `k`: the friction taken, what it makes of
-    /// the schedule, and the estimate handed on from the probe's.
-    fn following(&self, k: u64, p: &ProbingState) -> Result<FollowingState, ReplanningError> {
+    /// The end of the probe at sample `k`: the friction taken, the schedule's law
+    /// for it (for a viscous b̂ ≠ 0 the law for b̂ = 0 until b̂'s is built, module
+    /// docs 8), and the estimate handed on from the probe's. `NoPlan` if the
+    /// schedule's law cannot be built.
+    fn following(&self, k: u64, p: &ProbingState) -> Result<FollowingState, StepError> {
         let taken = self.taken_friction(p);
-        let schedule = self.schedule_law(taken)?;
+        let (schedule, build) = match taken {
+            TakenFriction::Viscous(0.0) => (self.frictionless.clone(), None),
+            TakenFriction::Viscous(_) if k + self.counts.viscous_build < self.counts.takeover => {
+                let build = ViscousBuild {
+                    takeover: k + self.counts.viscous_build,
+                    hold: Derived::new(self.id, self.hold_law(taken)?),
+                    job: Derived::new(self.id, Mutex::new(self.build_job(taken)?)),
+                };
+                (self.frictionless.clone(), Some(build))
+            }
+            _ => {
+                let law = self.schedule_law(taken).map_err(|_| StepError::NoPlan)?;
+                (Derived::new(self.id, law), None)
+            }
+        };
+        Ok(self.following_with(k, p, taken, schedule, build))
+    }
+
+    /// At sample `k`, the law for b̂ takes over from the law for b̂ = 0 once its
+    /// build is due (module docs, 8), finished here if it is behind.
+    fn take_over_when_built(&self, k: u64, f: &mut FollowingState) -> Result<(), StepError> {
+        if let Some(build) = f.build.as_ref().filter(|b| k >= b.takeover) {
+            let tracker = finished_build(build)?;
+            let law = self
+                .schedule_law_with(f.taken, tracker)
+                .map_err(|_| StepError::NoPlan)?;
+            f.schedule = Derived::new(self.id, law);
+            f.build = None;
+        }
+        Ok(())
+    }
+
+    /// The hold law for the viscous `taken` (module docs, 8): the model with b̂,
+    /// and its LQR at the first rest of the reference for b̂ = 0 with the weights
+    /// of the tracker for b̂.
+    fn hold_law(&self, taken: TakenFriction) -> Result<HoldLaw, StepError> {
+        let TakenFriction::Viscous(b) = taken else {
+            return Err(StepError::InvalidState);
+        };
+        let told = Pendubot::new(&self.params, taken.friction());
+        let reference = self.frictionless.get()?.tracker.reference();
+        let (a, b_in) = told.jacobian(&reference.states[0], reference.torques[0]);
+        let (phi, psi) = hold(&a, &b_in, self.sample_time);
+        let tuning = viscous_weights(b);
+        let q = state_weight(tuning.q, tuning.q_flat, self.c_f1);
+        let gain = lqr_gain(&phi, &psi, &q, tuning.r).map_err(|_| StepError::NoPlan)?;
+        Ok(HoldLaw { told, gain })
+    }
+
+    /// The tracker for the viscous `taken` as a job (module docs, 8).
+    fn build_job(&self, taken: TakenFriction) -> Result<BuildJob, StepError> {
+        let TakenFriction::Viscous(b) = taken else {
+            return Err(StepError::InvalidState);
+        };
+        let tuning = viscous_weights(b);
+        let job = TrackerJob::new(&self.spec(taken.friction(), &tuning)).map_err(|_| StepError::NoPlan)?;
+        Ok(BuildJob::Working(Box::new(job)))
+    }
+
+    /// The state after the probe, from sample `k` on: the friction `taken`, the
+    /// schedule's law and the build, and the estimate handed on from the probe's.
+    fn following_with(
+        &self,
+        k: u64,
+        p: &ProbingState,
+        taken: TakenFriction,
+        schedule: Derived<ScheduleLaw>,
+        build: Option<ViscousBuild>,
+    ) -> FollowingState {
         let x = self.probe.absolute_estimate_of(k, &p.probe);
-        Ok(FollowingState {
+        FollowingState {
             probe_end: k,
             taken,
-            schedule: Derived::new(self.id, schedule),
+            schedule,
             replan: None,
             estimate: [x[0], x[1], x[2], x[3], x[4], 0.0],
             recovery: None,
             pending: None,
             replans: 0,
             previous_law_torque: p.previous_law_torque,
-        })
+            build,
+        }
     }
 
     /// What `taken` makes of the schedule: for a Coulomb friction the schedule's
@@ -885,6 +1123,18 @@ impl ReplanningLaw {
             // with b̂, and its weights for b̂.
             TakenFriction::Viscous(b) => PreviewLqr::new(&self.spec(friction, &viscous_weights(b)))?,
         };
+        self.schedule_law_with(taken, Arc::new(tracker))
+    }
+
+    /// The schedule's law for `taken` with its `tracker`: the told model, and the
+    /// catch law and the estimator at the tracker's final rest.
+    fn schedule_law_with(
+        &self,
+        taken: TakenFriction,
+        tracker: Arc<PreviewLqr>,
+    ) -> Result<ScheduleLaw, ReplanningError> {
+        let (ts, c_f1) = (self.sample_time, self.c_f1);
+        let told = Pendubot::new(&self.params, taken.friction());
         let r = tracker.reference();
         let (rest, rest_tau) = (
             *r.states.last().expect("a reference"),
@@ -971,18 +1221,8 @@ impl RestGains {
             hold(&a, &b, ts)
         };
         let q = state_weight(tuning.q, tuning.q_flat, c_f1);
-        let catch_gain = {
-            let to_d = |m: &Matrix4<f64>| DMatrix::from_fn(4, 4, |i, j| m[(i, j)]);
-            let p = dare(
-                &to_d(&phi),
-                &DMatrix::from_fn(4, 1, |i, _| psi[i]),
-                &to_d(&q),
-                &DMatrix::from_element(1, 1, tuning.r),
-            )
-            .map_err(|_| ReplanningError::Riccati("catch law"))?;
-            let p = Matrix4::from_fn(|i, j| p[(i, j)]);
-            psi.transpose() * p * phi / (tuning.r + (psi.transpose() * p * psi)[0])
-        };
+        let catch_gain =
+            lqr_gain(&phi, &psi, &q, tuning.r).map_err(|_| ReplanningError::Riccati("catch law"))?;
         let psi2 = {
             let (mut pushed, mut still) = (rest, rest);
             rk4(frictionless, &mut pushed, rest_tau, 1.0, ts, 2);
@@ -1052,7 +1292,10 @@ impl FollowingState {
         }
         let d1 = self.estimate[4];
         let (tracker, origin) = self.tracker()?;
-        let mut tau = tracked_torque(tracker, k - origin, &self.estimate, d1)?;
+        let mut tau = match &self.build {
+            Some(build) => held_torque(build.hold.get()?, tracker, k - origin, &self.estimate, d1, limit),
+            None => tracked_torque(tracker, k - origin, &self.estimate, d1)?,
+        };
         let reference = tracker.reference();
         let rate2_off = self.estimate[3] - reference.states[reference.index(k - origin)][3];
         if self.recovery.is_none() && rate2_off.abs() > law.tuning.slip && self.taken.recovers() {
@@ -1095,7 +1338,10 @@ impl FollowingState {
     /// The estimate of the next sample: the corrected one predicted by the told
     /// model under the torque `tau1` that drove the plant.
     fn predict(&mut self, tau1: f64, law: &ReplanningLaw) -> Result<(), StepError> {
-        let told = &self.schedule.get()?.told;
+        let told = match &self.build {
+            Some(build) => &build.hold.get()?.told,
+            None => &self.schedule.get()?.told,
+        };
         let e = &self.estimate;
         let mut predicted = [e[0], e[1], e[2], e[3]];
         rk4(told, &mut predicted, tau1 + e[4], e[5], law.sample_time, 2);
@@ -1350,6 +1596,75 @@ mod tests {
         // law's torque, and follows the command to within half a step of it.
         let averaged = alternation_at_r_2(ReplanningTuning::default());
         assert!(averaged < 0.05, "{averaged}");
+    }
+
+    /// The torques of the Pendubot with joint-2 viscous friction `b` under the
+    /// controller of `tuning`, over its first `samples`, and the state after each.
+    fn viscous_run(b: f64, tuning: ReplanningTuning, samples: u64) -> (Vec<f64>, Vec<ReplanningState>) {
+        let (params, schedule) = paper();
+        let plant = Pendubot::new(
+            &params,
+            Friction {
+                viscous: [0.0, b],
+                ..smooth_frictionless()
+            },
+        );
+        let mut controller =
+            Replanning::new(ReplanningLaw::new(&params, schedule, 1e-3, 5.5, tuning).unwrap());
+        let mut x = [FRAC_PI_2, 0.0, 0.0, 0.0];
+        let (mut taus, mut states) = (Vec::new(), Vec::new());
+        for _ in 0..samples {
+            let tau = controller
+                .step(Measurement {
+                    theta1: x[0],
+                    theta2: x[1],
+                })
+                .unwrap()
+                .tau1;
+            rk4(&plant, &mut x, tau, 0.0, 1e-3, 4);
+            taus.push(tau);
+            states.push(controller.state().clone());
+        }
+        (taus, states)
+    }
+
+    #[test]
+    fn the_viscous_tracker_is_built_in_pieces_behind_a_hold_law() {
+        let tuning = ReplanningTuning::default();
+        let (taus, states) = viscous_run(0.012, tuning, 3000);
+        let end = states[0..].iter().find_map(ReplanningState::probe_end).unwrap() as usize;
+        // From the probe's end, the hold law drives for the build's 500 samples.
+        let building: Vec<usize> = (0..states.len())
+            .filter(|&k| states[k].builds_tracker())
+            .collect();
+        assert_eq!(
+            building.first(),
+            Some(&end),
+            "the build begins at the probe's end"
+        );
+        assert_eq!(building.len(), 500);
+        assert_eq!(building.last(), Some(&(end + 499)));
+        // Built at once instead, the tracker for b̂ drives from the probe's end: the
+        // hold law gives its torques to within 10⁻⁴ N·m (7.3·10⁻⁵ when measured).
+        let (at_once, states) = viscous_run(
+            0.012,
+            ReplanningTuning {
+                viscous_build: 0.0,
+                ..tuning
+            },
+            3000,
+        );
+        assert!(states.iter().all(|s| !s.builds_tracker()));
+        let apart = taus
+            .iter()
+            .zip(&at_once)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(apart > 0.0 && apart < 1e-4, "{apart}");
+        // At b̂ = 0 nothing is built: the law for b̂ = 0 is the controller's own.
+        let (_, states) = viscous_run(0.0, tuning, 3000);
+        assert!(states.iter().all(|s| !s.builds_tracker()));
+        assert_eq!(states.last().unwrap().viscous_estimate(), Some(0.0));
     }
 
     #[test]
