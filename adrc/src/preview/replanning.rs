@@ -1508,23 +1508,30 @@ mod tests {
     use super::*;
     use crate::preview::paper;
 
+    /// The controller of `tuning` for the paper's model and schedule, at rest.
+    fn paper_controller(tuning: ReplanningTuning) -> Replanning {
+        let (params, schedule) = paper();
+        Replanning::new(ReplanningLaw::new(&params, schedule, 1e-3, 5.5, tuning).unwrap())
+    }
+
+    /// `controller`'s torque for the exact angles of `x`.
+    fn command(controller: &mut Replanning, x: &State) -> f64 {
+        let m = Measurement {
+            theta1: x[0],
+            theta2: x[1],
+        };
+        controller.step(m).unwrap().tau1
+    }
+
     /// The controller on the model with joint-2 friction `friction`, exact angles,
     /// until its probe has ended.
     fn probed(friction: Friction) -> Replanning {
-        let (params, schedule) = paper();
-        let plant = Pendubot::new(&params, friction);
-        let mut controller = Replanning::new(
-            ReplanningLaw::new(&params, schedule, 1e-3, 5.5, ReplanningTuning::default()).unwrap(),
-        );
+        let plant = Pendubot::new(&paper().0, friction);
+        let mut controller = paper_controller(ReplanningTuning::default());
         let mut x = [FRAC_PI_2, 0.0, 0.0, 0.0];
         while controller.state().probe_end().is_none() {
-            let sample = controller
-                .step(Measurement {
-                    theta1: x[0],
-                    theta2: x[1],
-                })
-                .unwrap();
-            rk4(&plant, &mut x, sample.tau1, 0.0, 1e-3, 4);
+            let tau = command(&mut controller, &x);
+            rk4(&plant, &mut x, tau, 0.0, 1e-3, 4);
         }
         controller
     }
@@ -1559,19 +1566,11 @@ mod tests {
     /// goes twice the way to the command each sample, a_k = 2 c_k − a_{k−1} (the
     /// suite's torque response r = 2, whose pole is at z = −1).
     fn alternation_at_r_2(tuning: ReplanningTuning) -> f64 {
-        let (params, schedule) = paper();
-        let plant = Pendubot::new(&params, smooth_frictionless());
-        let mut controller =
-            Replanning::new(ReplanningLaw::new(&params, schedule, 1e-3, 5.5, tuning).unwrap());
+        let plant = Pendubot::new(&paper().0, smooth_frictionless());
+        let mut controller = paper_controller(tuning);
         let (mut x, mut applied, mut largest) = ([FRAC_PI_2, 0.0, 0.0, 0.0], 0.0, 0.0_f64);
         for k in 0..3000 {
-            let command = controller
-                .step(Measurement {
-                    theta1: x[0],
-                    theta2: x[1],
-                })
-                .unwrap()
-                .tau1;
+            let command = command(&mut controller, &x);
             applied = 2.0 * command - applied;
             if k >= 1500 {
                 largest = largest.max((applied - command).abs());
@@ -1601,26 +1600,16 @@ mod tests {
     /// The torques of the Pendubot with joint-2 viscous friction `b` under the
     /// controller of `tuning`, over its first `samples`, and the state after each.
     fn viscous_run(b: f64, tuning: ReplanningTuning, samples: u64) -> (Vec<f64>, Vec<ReplanningState>) {
-        let (params, schedule) = paper();
-        let plant = Pendubot::new(
-            &params,
-            Friction {
-                viscous: [0.0, b],
-                ..smooth_frictionless()
-            },
-        );
-        let mut controller =
-            Replanning::new(ReplanningLaw::new(&params, schedule, 1e-3, 5.5, tuning).unwrap());
+        let friction = Friction {
+            viscous: [0.0, b],
+            ..smooth_frictionless()
+        };
+        let plant = Pendubot::new(&paper().0, friction);
+        let mut controller = paper_controller(tuning);
         let mut x = [FRAC_PI_2, 0.0, 0.0, 0.0];
         let (mut taus, mut states) = (Vec::new(), Vec::new());
         for _ in 0..samples {
-            let tau = controller
-                .step(Measurement {
-                    theta1: x[0],
-                    theta2: x[1],
-                })
-                .unwrap()
-                .tau1;
+            let tau = command(&mut controller, &x);
             rk4(&plant, &mut x, tau, 0.0, 1e-3, 4);
             taus.push(tau);
             states.push(controller.state().clone());
@@ -1690,10 +1679,7 @@ mod tests {
 
     #[test]
     fn a_measurement_that_is_not_finite_is_refused_and_changes_nothing() {
-        let (params, schedule) = paper();
-        let mut controller = Replanning::new(
-            ReplanningLaw::new(&params, schedule, 1e-3, 5.5, ReplanningTuning::default()).unwrap(),
-        );
+        let mut controller = paper_controller(ReplanningTuning::default());
         let at_rest = Measurement {
             theta1: FRAC_PI_2,
             theta2: 0.0,
