@@ -103,7 +103,7 @@ use super::tracker::{
 };
 use crate::finite::{all_finite, finite_measurement};
 use crate::model::{rk4, Friction, Pendubot, State, Trigonometry};
-use crate::riccati::{dare, kalman_gain};
+use crate::riccati::{self, dare, kalman_gain};
 use crate::{Linearization, Measurement, PhysicalParams, Sample, Schedule, StepError};
 
 /// max |x̂ − x*| (rad, rad/s) below which the receding horizon stops and the
@@ -599,14 +599,18 @@ fn finished_build(build: &ViscousBuild) -> Result<Arc<PreviewLqr>, StepError> {
     }
 }
 
-/// K = (r + ψᵀPψ)⁻¹ ψᵀPΦ of the infinite-horizon LQR of x_{k+1} = Φ x_k + ψ u_k
-/// with the weights `q` and `r`, P the DARE's solution.
-fn lqr_gain(
+/// The gain K = ψᵀPΦ / (r + ψᵀPψ) of the infinite-horizon LQR u = −K x of
+/// x_{k+1} = Φ x_k + ψ u_k with the weights `q` and `r`, P the DARE's solution.
+/// It is [`riccati::lqr_gain`] for one input, written for it: that one's
+/// (r + ψᵀPψ)⁻¹ ψᵀPΦ rounds differently in the last bit, and the Coulomb path's
+/// catch law, which takes this gain, turns that bit into other replans (max |e_f|
+/// from 22 s 0.320 instead of 0.418 rad on `coulomb2` 0.0266, the same verdicts).
+fn stationary_lqr_gain(
     phi: &Matrix4<f64>,
     psi: &Vector4<f64>,
     q: &Matrix4<f64>,
     r: f64,
-) -> Result<Matrix1x4<f64>, crate::riccati::RiccatiError> {
+) -> Result<Matrix1x4<f64>, riccati::RiccatiError> {
     let to_d = |m: &Matrix4<f64>| DMatrix::from_fn(4, 4, |i, j| m[(i, j)]);
     let p = dare(
         &to_d(phi),
@@ -874,15 +878,16 @@ impl ReplanningLaw {
                 }
                 if let Some(build) = f.build.as_mut() {
                     // Only a viscous b̂ ≠ 0 is built, and before the probe's takeover.
-                    let viscous = matches!(f.taken, TakenFriction::Viscous(b) if b > 0.0);
-                    if !viscous || build.takeover < k || build.takeover >= self.counts.takeover {
+                    let b = match f.taken {
+                        TakenFriction::Viscous(b) if b > 0.0 => b,
+                        _ => return Err(invalid),
+                    };
+                    if build.takeover < k || build.takeover >= self.counts.takeover {
                         return Err(invalid);
                     }
+                    // The job and the hold law are built together, by one law.
                     if build.job.of(self.id).is_none() {
-                        build.job = Derived::new(self.id, Mutex::new(self.build_job(f.taken)?));
-                    }
-                    if build.hold.of(self.id).is_none() {
-                        build.hold = Derived::new(self.id, self.hold_law(f.taken)?);
+                        *build = self.viscous_build(build.takeover, b)?;
                     }
                     f.schedule = self.frictionless.clone();
                 } else if f.schedule.of(self.id).is_none() {
@@ -1012,12 +1017,8 @@ impl ReplanningLaw {
         let taken = self.taken_friction(p);
         let (schedule, build) = match taken {
             TakenFriction::Viscous(0.0) => (self.frictionless.clone(), None),
-            TakenFriction::Viscous(_) if k + self.counts.viscous_build < self.counts.takeover => {
-                let build = ViscousBuild {
-                    takeover: k + self.counts.viscous_build,
-                    hold: Derived::new(self.id, self.hold_law(taken)?),
-                    job: Derived::new(self.id, Mutex::new(self.build_job(taken)?)),
-                };
+            TakenFriction::Viscous(b) if k + self.counts.viscous_build < self.counts.takeover => {
+                let build = self.viscous_build(k + self.counts.viscous_build, b)?;
                 (self.frictionless.clone(), Some(build))
             }
             _ => {
@@ -1042,31 +1043,25 @@ impl ReplanningLaw {
         Ok(())
     }
 
-    /// The hold law for the viscous `taken` (module docs, 8): the model with b̂,
-    /// and its LQR at the first rest of the reference for b̂ = 0 with the weights
-    /// of the tracker for b̂.
-    fn hold_law(&self, taken: TakenFriction) -> Result<HoldLaw, StepError> {
-        let TakenFriction::Viscous(b) = taken else {
-            return Err(StepError::InvalidState);
-        };
-        let told = Pendubot::new(&self.params, taken.friction());
+    /// The build of the tracker for the viscous b̂ = `b`, taking over at sample
+    /// `takeover` (module docs, 8): the job, and the hold law until then, the model
+    /// with b̂ and its LQR at the first rest of the reference for b̂ = 0, with the
+    /// weights of the tracker for b̂.
+    fn viscous_build(&self, takeover: u64, b: f64) -> Result<ViscousBuild, StepError> {
+        let friction = TakenFriction::Viscous(b).friction();
+        let tuning = viscous_weights(b);
+        let job = TrackerJob::new(&self.spec(friction, &tuning)).map_err(|_| StepError::NoPlan)?;
+        let told = Pendubot::new(&self.params, friction);
         let reference = self.frictionless.get()?.tracker.reference();
         let (a, b_in) = told.jacobian(&reference.states[0], reference.torques[0]);
         let (phi, psi) = hold(&a, &b_in, self.sample_time);
-        let tuning = viscous_weights(b);
         let q = state_weight(tuning.q, tuning.q_flat, self.c_f1);
-        let gain = lqr_gain(&phi, &psi, &q, tuning.r).map_err(|_| StepError::NoPlan)?;
-        Ok(HoldLaw { told, gain })
-    }
-
-    /// The tracker for the viscous `taken` as a job (module docs, 8).
-    fn build_job(&self, taken: TakenFriction) -> Result<BuildJob, StepError> {
-        let TakenFriction::Viscous(b) = taken else {
-            return Err(StepError::InvalidState);
-        };
-        let tuning = viscous_weights(b);
-        let job = TrackerJob::new(&self.spec(taken.friction(), &tuning)).map_err(|_| StepError::NoPlan)?;
-        Ok(BuildJob::Working(Box::new(job)))
+        let gain = stationary_lqr_gain(&phi, &psi, &q, tuning.r).map_err(|_| StepError::NoPlan)?;
+        Ok(ViscousBuild {
+            takeover,
+            hold: Derived::new(self.id, HoldLaw { told, gain }),
+            job: Derived::new(self.id, Mutex::new(BuildJob::Working(Box::new(job)))),
+        })
     }
 
     /// The state after the probe, from sample `k` on: the friction `taken`, the
@@ -1221,8 +1216,8 @@ impl RestGains {
             hold(&a, &b, ts)
         };
         let q = state_weight(tuning.q, tuning.q_flat, c_f1);
-        let catch_gain =
-            lqr_gain(&phi, &psi, &q, tuning.r).map_err(|_| ReplanningError::Riccati("catch law"))?;
+        let catch_gain = stationary_lqr_gain(&phi, &psi, &q, tuning.r)
+            .map_err(|_| ReplanningError::Riccati("catch law"))?;
         let psi2 = {
             let (mut pushed, mut still) = (rest, rest);
             rk4(frictionless, &mut pushed, rest_tau, 1.0, ts, 2);
