@@ -19,7 +19,7 @@
 //! point it reaches, its first Real input and output, a fixed parameter) and the
 //! messages the plumbing logs.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -103,7 +103,7 @@ impl Subject {
     }
 }
 
-/// The cdylib `lib<name>.so` that cargo built for the running test binary (in
+/// The cdylib `lib<name>.so` (`<name>.dll` on Windows) that cargo built for the running test binary (in
 /// its directory or the one above).
 ///
 /// # Panics
@@ -111,11 +111,40 @@ impl Subject {
 pub fn built_library(name: &str) -> PathBuf {
     let exe = std::env::current_exe().unwrap();
     let deps = exe.parent().unwrap();
-    let file = format!("lib{name}.so");
+    let file = format!(
+        "{}{name}{}",
+        std::env::consts::DLL_PREFIX,
+        std::env::consts::DLL_SUFFIX
+    );
     [deps.join(&file), deps.join("..").join(&file)]
         .into_iter()
         .find(|p| p.exists())
         .unwrap_or_else(|| panic!("{file} next to the test binary"))
+}
+
+/// The variable that names a directory of packaged FMUs, unpacked one per folder
+/// named by model identifier: where it is set, [`unpacked_fmu`] tests those instead
+/// of the cdylib cargo built (scripts/test.sh runs the FMUs' tests so on the win64
+/// DLLs of the .fmu files, under Wine).
+pub const UNPACKED_FMUS_VAR: &str = "PENDUBOT_UNPACKED_FMUS";
+
+/// The unpacked FMU of `md` under test: `$PENDUBOT_UNPACKED_FMUS/<model identifier>`
+/// where that is set, else the [`built_library`] laid out with the generated
+/// modelDescription.xml in `tmp_dir/unpacked-<test binary>` (afresh at each run, so
+/// nothing piles up). Pass the test crate's `env!("CARGO_TARGET_TMPDIR")`.
+///
+/// # Panics
+/// If the library is missing or the directory cannot be written.
+pub fn unpacked_fmu(md: &modeldesc::ModelDescription, tmp_dir: &Path) -> PathBuf {
+    if let Some(unpacked) = std::env::var_os(UNPACKED_FMUS_VAR) {
+        return PathBuf::from(unpacked).join(md.model_identifier);
+    }
+    let library = built_library(md.model_identifier);
+    let binary = std::env::current_exe().unwrap();
+    let name = binary.file_stem().unwrap().to_string_lossy().into_owned();
+    let dir = tmp_dir.join(format!("unpacked-{name}"));
+    fmu_import::write_unpacked(&dir, &modeldesc::xml::write(md), md.model_identifier, &library).unwrap();
+    dir
 }
 
 /// The last message the instance logged.

@@ -31,5 +31,5 @@ pub use fmi_sys::fmi2;
 pub use instance::{CallError, Instance, State, Status};
 #[cfg(feature = "lockstep")]
 pub use link::ControllerFmu;
-pub use load::{unpacked_from_library, write_unpacked, Fmu, LoadError};
+pub use load::{library_file_name, unpacked_from_library, write_unpacked, Fmu, LoadError, PLATFORM};
 pub use log::LogMessage;

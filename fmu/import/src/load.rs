@@ -76,13 +76,23 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> LoadError + '_ {
     }
 }
 
-/// The platform directory of binaries/ for this host.
+/// The platform directory of binaries/ for this host (FMI 2.0, section 2.1.8).
+#[cfg(not(windows))]
 pub const PLATFORM: &str = "linux64";
+/// The platform directory of binaries/ for this host (FMI 2.0, section 2.1.8).
+#[cfg(windows)]
+pub const PLATFORM: &str = "win64";
+
+/// The file name of an FMU's library in `binaries/<PLATFORM>/`:
+/// `<model_identifier>.so` on Linux, `<model_identifier>.dll` on Windows.
+pub fn library_file_name(model_identifier: &str) -> String {
+    format!("{model_identifier}{}", std::env::consts::DLL_SUFFIX)
+}
 
 impl Fmu {
     /// Loads `path`: a `.fmu` archive (unpacked into a temporary directory kept
     /// while the `Fmu` lives), an unpacked FMU directory, or a shared library
-    /// inside an unpacked FMU (`binaries/linux64/X.so`, the description two
+    /// inside an unpacked FMU (`binaries/<PLATFORM>/X.so` or `X.dll`, the description two
     /// directories up).
     pub fn load(path: impl AsRef<Path>) -> Result<std::sync::Arc<Self>, LoadError> {
         let path = path.as_ref();
@@ -106,12 +116,14 @@ impl Fmu {
             let root = dir.path().to_owned();
             return Self::load_unpacked(&root, Some(dir)).map(std::sync::Arc::new);
         }
-        if path.extension().is_none_or(|e| e != "so") {
+        let suffix = std::env::consts::DLL_EXTENSION;
+        if path.extension().is_none_or(|e| e != suffix) {
             return Err(LoadError::Archive {
                 path: path.to_owned(),
-                message: "not an FMU: expected a .fmu archive, an unpacked FMU directory or its \
-                          binaries/linux64/<model>.so"
-                    .into(),
+                message: format!(
+                    "not an FMU: expected a .fmu archive, an unpacked FMU directory or its \
+                     binaries/{PLATFORM}/<model>.{suffix}"
+                ),
             });
         }
         let root = path
@@ -146,7 +158,7 @@ impl Fmu {
         let library = root
             .join("binaries")
             .join(PLATFORM)
-            .join(format!("{}.so", description.model_identifier));
+            .join(library_file_name(&description.model_identifier));
         Self::open(library, description, unpacked)
     }
 
@@ -242,7 +254,7 @@ impl Fmu {
 }
 
 /// Lays out an unpacked FMU in a new temporary directory: `modelDescription.xml`
-/// with `model_description` and `binaries/linux64/<model_identifier>.so` copied from
+/// with `model_description` and `binaries/<PLATFORM>/<model_identifier>.so` (`.dll`) copied from
 /// `library` — what a freshly built cdylib needs to be loaded with [`Fmu::load`]
 /// before it is zipped (the crates' own tests and benchmarks use it).
 pub fn unpacked_from_library(
@@ -268,10 +280,10 @@ pub fn write_unpacked(
         Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
         _ => {}
     }
-    let bin = dir.join("binaries/linux64");
+    let bin = dir.join("binaries").join(PLATFORM);
     std::fs::create_dir_all(&bin)?;
     std::fs::write(dir.join("modelDescription.xml"), model_description)?;
-    std::fs::copy(library, bin.join(format!("{model_identifier}.so")))?;
+    std::fs::copy(library, bin.join(library_file_name(model_identifier)))?;
     Ok(())
 }
 

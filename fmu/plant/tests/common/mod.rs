@@ -1,26 +1,24 @@
 //! The FMU under test: this package's cdylib (built by cargo before the tests)
-//! laid out as an unpacked FMU with the generated modelDescription.xml.
+//! laid out as an unpacked FMU with the generated modelDescription.xml, or the
+//! packaged FMU's own binary where `PENDUBOT_UNPACKED_FMUS` is set
+//! ([`fmu_export::conformance::unpacked_fmu`]).
 
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
-use fmu_export::conformance::{built_library, Subject};
+use fmu_export::conformance::{unpacked_fmu, Subject};
 use fmu_import::Fmu;
 
-/// The unpacked FMU directory, made once per test binary under cargo's
-/// `CARGO_TARGET_TMPDIR` (afresh at each run, so nothing piles up).
+/// The unpacked FMU under test ([`unpacked_fmu`]), made once per test binary.
 pub fn fmu_dir() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
-        let so = built_library("PendubotPlant");
-        let md = fmu_models::plant::description();
-        let binary = std::env::current_exe().unwrap();
-        let name = binary.file_stem().unwrap().to_string_lossy().into_owned();
-        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("unpacked-{name}"));
-        fmu_import::write_unpacked(&dir, &modeldesc::xml::write(&md), md.model_identifier, &so).unwrap();
-        dir
+        unpacked_fmu(
+            &fmu_models::plant::description(),
+            Path::new(env!("CARGO_TARGET_TMPDIR")),
+        )
     })
 }
 
