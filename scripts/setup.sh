@@ -17,10 +17,16 @@ missing=()
 if ! python3 -c "import venv, ensurepip" >/dev/null 2>&1; then
   wanted+=(python3-venv)
 fi
-for pkg in "${wanted[@]}"; do
-  if ! dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed"; then
-    missing+=("$pkg")
-  fi
+# An entry is a package name, or name=version for a package pinned to that version.
+for entry in "${wanted[@]}"; do
+  pkg=${entry%%=*}
+  want_version=${entry#"$pkg"}
+  want_version=${want_version#=}
+  have=$(dpkg-query -W -f='${Status} ${Version}' "$pkg" 2>/dev/null || true)
+  case "$have" in
+    "install ok installed ${want_version:-}"*) ;;
+    *) missing+=("$entry") ;;
+  esac
 done
 if [ ${#missing[@]} -gt 0 ]; then
   echo "setup: installing Debian packages: ${missing[*]}"
@@ -28,6 +34,15 @@ if [ ${#missing[@]} -gt 0 ]; then
   [ "$(id -u)" -ne 0 ] && sudo_cmd="sudo"
   $sudo_cmd apt-get update -qq </dev/null
   $sudo_cmd apt-get install -y -qq --no-install-recommends "${missing[@]}" </dev/null
+fi
+
+# The win64 FMUs (scripts/cargo-win64) build std from source with Debian's rustc-web,
+# which Debian updates through bookworm's security and updates suites (so it cannot be
+# pinned to one version): any 1.96 or later builds them.
+web=$(/usr/bin/rustc --version 2>/dev/null | sed -n 's/^rustc 1\.\([0-9]*\)\..*/\1/p')
+if [ -z "$web" ] || [ "$web" -lt 96 ]; then
+  echo "setup: Debian's /usr/bin/rustc is $(/usr/bin/rustc --version 2>/dev/null || echo missing); the win64 build needs rustc-web 1.96 or later" >&2
+  exit 1
 fi
 
 # --- Python virtual environment --------------------------------------------

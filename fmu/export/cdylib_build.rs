@@ -9,6 +9,10 @@
 //! - `--exclude-libs=ALL` (the symbols of the linked static archives, every
 //!   dependency's rlib, local): GNU ld, the default linker, needs it, because it
 //!   lets rustc's explicit list win; zig's linker driver does not take it.
+//!
+//! For Windows neither applies: rustc hands the linker a .def file of exports, and
+//! the linker of the win64 builds, `fmu/export/mingw-link`, cuts it to the names of
+//! fmi2.map.
 
 use std::path::Path;
 
@@ -18,6 +22,9 @@ fn main() {
     let map = map.canonicalize().expect("fmu/export/fmi2.map exists");
     println!("cargo:rerun-if-changed={}", map.display());
     println!("cargo:rerun-if-env-changed=RUSTC_LINKER");
+    if std::env::var("CARGO_CFG_TARGET_OS").as_deref() == Ok("windows") {
+        return;
+    }
     println!(
         "cargo:rustc-cdylib-link-arg=-Wl,--version-script={}",
         map.display()

@@ -12,8 +12,15 @@
 //!    `--only-keep-debug`), and the library stripped, with a `.gnu_debuglink` to
 //!    that file (gdb finds it when it sits beside the unpacked library or in a
 //!    debug directory);
-//! 3. a zip with `modelDescription.xml` and `documentation/index.html` generated
-//!    from the model's variable table, and `binaries/linux64/<Model>.so`.
+//! 3. the same for Windows, `binaries/win64/<Model>.dll`, built by
+//!    `scripts/cargo-win64` (Debian's rustc 1.96 and mingw-w64, for the target
+//!    `x86_64-win7-windows-gnu`: Windows 7 and later, and Wine; README, "The FMUs on
+//!    Windows"), its debug info in `<target>/fmu/<Model>.dll.debug`;
+//! 4. a zip with `modelDescription.xml` and `documentation/index.html` generated
+//!    from the model's variable table, `binaries/linux64/<Model>.so` and
+//!    `binaries/win64/<Model>.dll`.
+//!
+//! `--platform linux64` (or `win64`) packages one platform only.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -23,11 +30,65 @@ use anyhow::{bail, Context, Result};
 use clap::Parser;
 use modeldesc::{html, xml, ModelDescription};
 
+mod ssp;
+
 /// The target of the packaged binaries: x86-64 Linux, glibc 2.17.
 const PORTABLE_TARGET: &str = "x86_64-unknown-linux-gnu.2.17";
 /// The directory cargo builds [`PORTABLE_TARGET`] into (zigbuild drops the
 /// glibc version from the triple).
 const PORTABLE_TARGET_DIR: &str = "x86_64-unknown-linux-gnu";
+
+/// The Windows target of the win64 DLLs (scripts/cargo-win64 builds for it).
+const WIN64_TARGET: &str = "x86_64-win7-windows-gnu";
+
+/// A platform folder of `binaries/` (FMI 2.0, section 2.1.8) that the FMUs carry.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, clap::ValueEnum)]
+enum Platform {
+    /// x86-64 Linux, glibc 2.17 or later: `binaries/linux64/<Model>.so`.
+    Linux64,
+    /// x86-64 Windows 7 or later: `binaries/win64/<Model>.dll`.
+    Win64,
+}
+
+impl Platform {
+    /// The folder under `binaries/`.
+    fn folder(self) -> &'static str {
+        match self {
+            Platform::Linux64 => "linux64",
+            Platform::Win64 => "win64",
+        }
+    }
+
+    /// The library's file name as cargo builds it, and as the FMU carries it.
+    fn file_names(self, model_identifier: &str) -> (String, String) {
+        match self {
+            Platform::Linux64 => (
+                format!("lib{model_identifier}.so"),
+                format!("{model_identifier}.so"),
+            ),
+            Platform::Win64 => (
+                format!("{model_identifier}.dll"),
+                format!("{model_identifier}.dll"),
+            ),
+        }
+    }
+
+    /// The objcopy that reads this platform's object format.
+    fn objcopy(self) -> &'static str {
+        match self {
+            Platform::Linux64 => "objcopy",
+            Platform::Win64 => "x86_64-w64-mingw32-objcopy",
+        }
+    }
+
+    /// The file of the split debug info, beside the .fmu.
+    fn debug_file(self, model_identifier: &str) -> String {
+        match self {
+            Platform::Linux64 => format!("{model_identifier}.debug"),
+            Platform::Win64 => format!("{model_identifier}.dll.debug"),
+        }
+    }
+}
 
 /// One FMU: the crate of its cdylib and its description.
 struct Product {
@@ -43,6 +104,10 @@ const PRODUCTS: &[Product] = &[
     Product {
         package: "fmu-plant",
         description: fmu_models::plant::description,
+    },
+    Product {
+        package: "fmu-pushes",
+        description: fmu_models::pushes::description,
     },
 ];
 
@@ -60,6 +125,10 @@ struct Args {
     /// Directory for the .fmu and .debug files (default `<target>/fmu`).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// The platforms to build and package (repeat the flag, or give a list); default
+    /// both. win64 needs the toolchain `bash scripts/setup.sh` installs.
+    #[arg(long = "platform", value_enum, value_delimiter = ',', default_values_t = [Platform::Linux64, Platform::Win64])]
+    platforms: Vec<Platform>,
 }
 
 fn workspace() -> PathBuf {
@@ -102,8 +171,8 @@ fn bindgen_includes() -> String {
     flags.join(" ")
 }
 
-/// Builds the cdylibs; returns the directory they are in.
-fn build(packages: &[&str], args: &Args) -> Result<PathBuf> {
+/// Builds the linux64 cdylibs; returns the directory they are in.
+fn build_linux64(packages: &[&str], args: &Args) -> Result<PathBuf> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let mut cmd = Command::new(cargo);
     if args.native {
@@ -149,27 +218,58 @@ fn build(packages: &[&str], args: &Args) -> Result<PathBuf> {
     })
 }
 
-/// Runs `objcopy` with `args`.
-fn objcopy(args: &[&std::ffi::OsStr]) -> Result<()> {
-    let status = Command::new("objcopy")
+/// Builds the win64 DLLs with `scripts/cargo-win64`; returns the directory they
+/// are in.
+fn build_win64(packages: &[&str], args: &Args) -> Result<PathBuf> {
+    let script = workspace().join("scripts/cargo-win64");
+    let mut cmd = Command::new("bash");
+    cmd.arg(&script).args(["build", "--locked", "-q"]);
+    if !args.debug {
+        cmd.arg("--release");
+    }
+    for p in packages {
+        cmd.arg("-p").arg(p);
+    }
+    // The host cargo's variables would point the Debian toolchain at rustup's.
+    for var in ["CARGO", "RUSTC", "RUSTDOC", "RUSTUP_TOOLCHAIN", "RUSTC_WRAPPER"] {
+        cmd.env_remove(var);
+    }
+    cmd.current_dir(workspace());
+    let status = cmd
+        .status()
+        .with_context(|| format!("cannot run {}", script.display()))?;
+    if !status.success() {
+        bail!(
+            "the win64 build failed ({status}); `bash scripts/setup.sh` installs its toolchain, \
+             or package with --platform linux64"
+        );
+    }
+    let profile = if args.debug { "debug" } else { "release" };
+    Ok(target_dir().join("win64").join(WIN64_TARGET).join(profile))
+}
+
+/// Runs `tool` (an objcopy) with `args`.
+fn objcopy(tool: &str, args: &[&std::ffi::OsStr]) -> Result<()> {
+    let status = Command::new(tool)
         .args(args)
         .status()
-        .context("cannot run objcopy (binutils)")?;
+        .with_context(|| format!("cannot run {tool} (binutils)"))?;
     if !status.success() {
-        bail!("objcopy {args:?} failed ({status})");
+        bail!("{tool} {args:?} failed ({status})");
     }
     Ok(())
 }
 
 /// Splits the debug info of `library` into `debug`, and returns the stripped
 /// library (with a `.gnu_debuglink` to `debug`).
-fn strip(library: &Path, debug: &Path) -> Result<Vec<u8>> {
+fn strip(platform: Platform, library: &Path, debug: &Path) -> Result<Vec<u8>> {
+    let objcopy = |args: &[&std::ffi::OsStr]| objcopy(platform.objcopy(), args);
     objcopy(&[
         "--only-keep-debug".as_ref(),
         library.as_os_str(),
         debug.as_os_str(),
     ])?;
-    let stripped = debug.with_extension("so.stripped");
+    let stripped = debug.with_extension("stripped");
     let link = format!("--add-gnu-debuglink={}", debug.display());
     objcopy(&[
         "--strip-all".as_ref(),
@@ -182,22 +282,26 @@ fn strip(library: &Path, debug: &Path) -> Result<Vec<u8>> {
     Ok(bytes)
 }
 
-fn package(md: &ModelDescription, library: &Path, out: &Path) -> Result<PathBuf> {
+/// Zips the FMU of `md` with the libraries built for each platform (in the
+/// directories `built`) into `out`.
+fn package(md: &ModelDescription, built: &[(Platform, PathBuf)], out: &Path) -> Result<PathBuf> {
     md.check().with_context(|| md.model_name)?;
     std::fs::create_dir_all(out).with_context(|| out.display().to_string())?;
-    let debug = out.join(format!("{}.debug", md.model_identifier));
-    let so = strip(library, &debug)?;
+    let mut entries: Vec<(String, Vec<u8>)> =
+        vec![("modelDescription.xml".into(), xml::write(md).into_bytes())];
+    for (platform, dir) in built {
+        let (built_name, fmu_name) = platform.file_names(md.model_identifier);
+        let debug = out.join(platform.debug_file(md.model_identifier));
+        let library = strip(*platform, &dir.join(built_name), &debug)?;
+        entries.push((format!("binaries/{}/{fmu_name}", platform.folder()), library));
+    }
+    entries.push(("documentation/index.html".into(), html::write(md).into_bytes()));
     let path = out.join(format!("{}.fmu", md.model_identifier));
     let tmp = out.join(format!(".{}.fmu.tmp", md.model_identifier));
     let file = std::fs::File::create(&tmp).with_context(|| tmp.display().to_string())?;
     let mut zip = zip::ZipWriter::new(file);
     let options =
         zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
-    let entries: [(String, Vec<u8>); 3] = [
-        ("modelDescription.xml".into(), xml::write(md).into_bytes()),
-        (format!("binaries/linux64/{}.so", md.model_identifier), so),
-        ("documentation/index.html".into(), html::write(md).into_bytes()),
-    ];
     for (name, bytes) in entries {
         zip.start_file(name.as_str(), options)?;
         zip.write_all(&bytes)?;
@@ -209,13 +313,25 @@ fn package(md: &ModelDescription, library: &Path, out: &Path) -> Result<PathBuf>
 
 fn run(args: &Args) -> Result<()> {
     let packages: Vec<&str> = PRODUCTS.iter().map(|p| p.package).collect();
-    let built = build(&packages, args)?;
+    let mut platforms = args.platforms.clone();
+    platforms.sort();
+    platforms.dedup();
+    let built = platforms
+        .iter()
+        .map(|&platform| {
+            let dir = match platform {
+                Platform::Linux64 => build_linux64(&packages, args)?,
+                Platform::Win64 => build_win64(&packages, args)?,
+            };
+            Ok((platform, dir))
+        })
+        .collect::<Result<Vec<_>>>()?;
     let out = args.out.clone().unwrap_or_else(|| target_dir().join("fmu"));
     for p in PRODUCTS {
         let md = (p.description)();
-        let library = built.join(format!("lib{}.so", md.model_identifier));
-        println!("{}", package(&md, &library, &out)?.display());
+        println!("{}", package(&md, &built, &out)?.display());
     }
+    println!("{}", ssp::write(&out)?.display());
     Ok(())
 }
 
