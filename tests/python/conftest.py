@@ -114,3 +114,34 @@ def iceoryx2_service():
         os.remove(f)
     left = glob.glob(f"/dev/shm/{prefix}*") + glob.glob(f"/tmp/iceoryx2/**/{prefix}*", recursive=True)
     assert not left, f"iceoryx2 files left behind: {left}"
+
+
+# --- the importer runs (test_importers.py, test_ssp.py) ---------------------------
+
+@pytest.fixture(scope="session")
+def lockstep(tmp_path_factory):
+    """examples/cosim_fmpy.py's run (FMPy, Gauss-Seidel): its trace.csv, which is
+    `pendubot run`'s to the bit (test_fmu_plant.py)."""
+    from fmu_support import EXAMPLE, built_fmu, run
+
+    out = tmp_path_factory.mktemp("cosim_fmpy")
+    run([sys.executable, EXAMPLE, "--controller", built_fmu("PendubotADRC"),
+         "--plant", built_fmu("PendubotPlant"), "--out", out], out)
+    return out / "trace.csv"
+
+
+@pytest.fixture(scope="session")
+def runs(tmp_path_factory):
+    """The runs of importer_runs.py, each once: (master, *arguments) -> the arrays
+    of its .npz by name (`rows`, `end_time`, ...)."""
+    from fmu_support import master_run
+
+    cache = {}
+
+    def get(master, *args):
+        key = (master, *map(str, args))
+        if key not in cache:
+            cache[key] = master_run(master, tmp_path_factory.mktemp(master), *args)
+        return cache[key]
+
+    return get

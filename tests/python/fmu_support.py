@@ -1,11 +1,14 @@
 """Helpers of the FMU tests: where the FMUs are, an FMPy logger that keeps the
-messages, and the paper's Pendubot (model (1), RK4) written in Python."""
+messages, the paper's Pendubot (model (1), RK4) written in Python, and the runs of
+importer_runs.py with the lockstep they are measured against."""
 
 import atexit
 import math
 import os
 import shutil
 import struct
+import subprocess
+import sys
 import time
 from ctypes import byref
 from pathlib import Path
@@ -20,6 +23,7 @@ from fmpy.fmi2 import (
 )
 from fmpy.fmi1 import calloc, free
 from fmpy.logging import addLoggerProxy
+import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
@@ -157,3 +161,76 @@ def metrics(rows, onset=22.0):
         "theta2_range": [min(r[2] for r in rows), max(r[2] for r in rows)],
         "steps": len(rows),
     }
+
+
+# --- The importer runs (tests/python/importer_runs.py), for test_importers.py and
+# test_ssp.py: the masters in subprocesses, the lockstep they are measured against.
+
+EXAMPLE = REPO / "examples" / "cosim_fmpy.py"
+RUNS = Path(__file__).resolve().parent / "importer_runs.py"
+STEPS = 50_000
+# The columns of importer_runs.py's rows, and where trace.csv has the same values.
+THETA2, TRACKING_ERROR = 1, 7
+ONSET = 22.0  # the first push on link 2
+
+
+def built_ssp() -> Path:
+    """target/fmu/PendubotLoop.ssp; fails the test with how to build it when it is missing."""
+    path = target_dir() / "fmu" / "PendubotLoop.ssp"
+    if not path.exists():
+        pytest.fail(f"{path} is missing: build it with `cargo run -p fmu-package --release`")
+    return path
+
+
+def run(args, tmp, **kwargs):
+    """Runs `args` with TMPDIR in `tmp`; fails the test with its output if it fails,
+    and if it leaves files behind in TMPDIR."""
+    scratch = tmp / "tmpdir"
+    scratch.mkdir(exist_ok=True)
+    done = subprocess.run([str(a) for a in args], capture_output=True, text=True, stdin=subprocess.DEVNULL,
+                          env={**os.environ, "TMPDIR": str(scratch)}, **kwargs)
+    if done.returncode != 0:
+        pytest.fail(f"{args[0]} exited with {done.returncode}:\n{done.stdout}\n{done.stderr}")
+    assert list(scratch.iterdir()) == [], f"{args} left files behind in TMPDIR"
+    return done
+
+
+def read_trace(path: Path):
+    """trace.csv as an array (the float repr reads back to the same bits)."""
+    return np.loadtxt(path, delimiter=",", skiprows=1)
+
+
+def master_run(master: str, tmp: Path, *args):
+    """importer_runs.py's run of `master` (with the packaged controller and plant,
+    and `args`): the arrays of its .npz by name."""
+    run([sys.executable, RUNS, master, "--controller", built_fmu("PendubotADRC"),
+         "--plant", built_fmu("PendubotPlant"), *args, "--out", tmp / "run.npz"], tmp)
+    with np.load(tmp / "run.npz") as f:
+        return {name: f[name] for name in f.files}
+
+
+def error_maxima(e, t):
+    """max |tracking error| overall and before the first push."""
+    return np.max(np.abs(e)), np.max(np.abs(e[t < ONSET]))
+
+
+def assert_tracks_like_the_lockstep(rows, trace, after: float = 0.0):
+    """A Jacobi run (importer_runs.py's rows) against the lockstep's trace.csv (that
+    of `pendubot run`): not the same, but tracking as well, from t >= `after`."""
+    assert trace.shape == (STEPS, 11)  # the columns of trace.csv, `applied` last
+    rows = rows[:STEPS]  # simulate_ssp steps once more, to 50.001 s
+    t = trace[1:, 0]
+    keep = t >= after
+    # The plant's state at t_k+1 against the lockstep's: the extra sample of delay
+    # on tau1 makes them differ, and only a little (the two FMUs stay connected).
+    dtheta2 = np.abs(rows[:-1, THETA2] - trace[1:, 1 + THETA2])[keep]
+    assert np.count_nonzero(dtheta2) > len(dtheta2) // 2
+    assert np.max(dtheta2) < 1e-3, np.max(dtheta2)
+    # The tracking error: one sample (1 ms) of extra delay costs little phase at
+    # omega_c = 6.3 rad/s; README.md measured 0.076641 / 0.223027 rad against the
+    # lockstep's 0.076634 / 0.223018, so 1e-4 rad holds with ten times the margin,
+    # while a lost connection or a step of delay more would break the bound.
+    got = error_maxima(rows[:-1, TRACKING_ERROR][keep], t[keep])
+    expected = error_maxima(trace[1:, 8][keep], t[keep])
+    assert np.allclose(got, expected, rtol=0, atol=1e-4), (got, expected)
+    assert got[0] < 0.25 and got[1] < 0.08

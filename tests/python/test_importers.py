@@ -13,7 +13,6 @@ package registries and run offline:
 - FMU Manipulation Toolbox's `fmutool -check`.
 """
 
-import os
 import re
 import shutil
 import subprocess
@@ -26,28 +25,9 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 
-from fmu_support import REPO, built_fmu
+from fmu_support import REPO, STEPS, assert_tracks_like_the_lockstep, built_fmu, read_trace, run
 
-FMUS = ["PendubotADRC", "PendubotPlant"]
-EXAMPLE = REPO / "examples" / "cosim_fmpy.py"
-RUNS = Path(__file__).resolve().parent / "importer_runs.py"
-STEPS = 50_000
-# The columns of importer_runs.py's rows, and where trace.csv has the same values.
-THETA2, TRACKING_ERROR = 1, 7
-ONSET = 22.0  # the first push on link 2
-
-
-def run(args, tmp, **kwargs):
-    """Runs `args` with TMPDIR in `tmp`; fails the test with its output if it fails,
-    and if it leaves files behind in TMPDIR."""
-    scratch = tmp / "tmpdir"
-    scratch.mkdir(exist_ok=True)
-    done = subprocess.run([str(a) for a in args], capture_output=True, text=True, stdin=subprocess.DEVNULL,
-                          env={**os.environ, "TMPDIR": str(scratch)}, **kwargs)
-    if done.returncode != 0:
-        pytest.fail(f"{args[0]} exited with {done.returncode}:\n{done.stdout}\n{done.stderr}")
-    assert list(scratch.iterdir()) == [], f"{args} left files behind in TMPDIR"
-    return done
+FMUS = ["PendubotADRC", "PendubotPlant", "PendubotPushes"]
 
 
 def model_description(name: str) -> bytes:
@@ -55,38 +35,8 @@ def model_description(name: str) -> bytes:
         return z.read("modelDescription.xml")
 
 
-def read_trace(path: Path):
-    """trace.csv as an array (the float repr reads back to the same bits)."""
-    return np.loadtxt(path, delimiter=",", skiprows=1)
-
-
-@pytest.fixture(scope="session")
-def lockstep(tmp_path_factory):
-    """examples/cosim_fmpy.py's run (FMPy, Gauss-Seidel): its trace.csv."""
-    out = tmp_path_factory.mktemp("cosim_fmpy")
-    run([sys.executable, EXAMPLE, "--controller", built_fmu("PendubotADRC"),
-         "--plant", built_fmu("PendubotPlant"), "--out", out], out)
-    return out / "trace.csv"
-
-
-def master_run(master: str, tmp: Path):
-    run([sys.executable, RUNS, master, "--controller", built_fmu("PendubotADRC"),
-         "--plant", built_fmu("PendubotPlant"), "--out", tmp / "run.npz"], tmp)
-    with np.load(tmp / "run.npz") as f:
-        return f["rows"], float(f["end_time"])
-
-
-@pytest.fixture(scope="session")
-def runs(tmp_path_factory):
-    """The runs of importer_runs.py, each once: master name -> (rows, end time)."""
-    cache = {}
-
-    def get(master):
-        if master not in cache:
-            cache[master] = master_run(master, tmp_path_factory.mktemp(master))
-        return cache[master]
-
-    return get
+# The fixtures `lockstep` (examples/cosim_fmpy.py's trace.csv) and `runs` (the runs
+# of importer_runs.py, each once) are in conftest.py, shared with test_ssp.py.
 
 
 # --- xmllint and the FMI 2.0 XSD -------------------------------------------------
@@ -147,13 +97,10 @@ def test_simulate_fmu_start_values_reach_the_plant_and_its_energy_is_conserved()
 
 # --- libcosim and Ecos: both FMUs connected, Jacobi masters ---------------------
 
-def metrics(e, t):
-    return np.max(np.abs(e)), np.max(np.abs(e[t < ONSET]))
-
-
 @pytest.mark.parametrize("master", ["libcosim", "ecos"])
 def test_the_master_runs_both_fmus_connected_for_50_s(master, runs):
-    rows, end_time = runs(master)
+    result = runs(master)
+    rows, end_time = result["rows"], float(result["end_time"])
     assert rows.shape == (STEPS, 9)
     assert np.all(np.isfinite(rows))
     # libcosim counts integer nanoseconds; Ecos sums t += 0.001 (50000 roundings).
@@ -165,30 +112,14 @@ def test_the_master_runs_both_fmus_connected_for_50_s(master, runs):
 
 @pytest.mark.parametrize("master", ["libcosim", "ecos"])
 def test_the_master_is_a_jacobi_master_to_the_bit(master, runs):
-    rows, _ = runs(master)
-    reference, _ = runs(f"jacobi-{master}")
+    rows = runs(master)["rows"]
+    reference = runs(f"jacobi-{master}")["rows"]
     assert rows.tobytes() == reference.tobytes()
 
 
 @pytest.mark.parametrize("master", ["libcosim", "ecos"])
 def test_the_jacobi_run_is_not_the_lockstep_but_tracks_as_well(master, runs, lockstep):
-    rows, _ = runs(master)
-    trace = read_trace(lockstep)
-    assert trace.shape == (STEPS, 11)  # the columns of trace.csv, `applied` last
-    # The plant's state at t_k+1 against the lockstep's: the extra sample of delay
-    # on tau1 makes them differ, and only a little (the two FMUs stay connected).
-    dtheta2 = np.abs(rows[:-1, THETA2] - trace[1:, 1 + THETA2])
-    assert np.count_nonzero(dtheta2) > STEPS // 2
-    assert np.max(dtheta2) < 1e-3
-    # The tracking error: one sample (1 ms) of extra delay costs little phase at
-    # omega_c = 6.3 rad/s; README.md measured 0.076641 / 0.223027 rad against the
-    # lockstep's 0.076634 / 0.223018, so 1e-4 rad holds with ten times the margin,
-    # while a lost connection or a step of delay more would break the bound.
-    t = trace[1:, 0]
-    got = metrics(rows[:-1, TRACKING_ERROR], t)
-    expected = metrics(trace[1:, 8], t)
-    assert np.allclose(got, expected, rtol=0, atol=1e-4), (got, expected)
-    assert got[0] < 0.25 and got[1] < 0.08
+    assert_tracks_like_the_lockstep(runs(master)["rows"], read_trace(lockstep))
 
 
 # --- The Rust `fmi` crate: the lockstep of cosim_fmpy.py, to the byte -----------
