@@ -3,6 +3,7 @@ messages, the paper's Pendubot (model (1), RK4) written in Python, and the runs 
 importer_runs.py with the lockstep they are measured against."""
 
 import atexit
+import itertools
 import math
 import os
 import shutil
@@ -10,6 +11,7 @@ import struct
 import subprocess
 import sys
 import time
+import weakref
 from ctypes import byref
 from pathlib import Path
 
@@ -21,7 +23,7 @@ from fmpy.fmi2 import (
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
 )
-from fmpy.fmi1 import calloc, free
+from fmpy.fmi1 import calloc, free, printLogMessage
 from fmpy.logging import addLoggerProxy
 import numpy as np
 import pytest
@@ -66,19 +68,40 @@ def bits(x: float) -> bytes:
     return struct.pack("<d", x)
 
 
+# FMPy's native logger proxy (fmpy/logging, addLoggerProxy) keeps one pointer for
+# the whole process, to the Python logger of the latest addLoggerProxy call, and every
+# proxied callbacks struct (FMPy's default ones too) calls through it: a logger that
+# is freed leaves it dangling, and the next message of any FMU jumps into a freed
+# libffi closure (a segfault in fmi2DoStep). So every Logged proxies the one logger
+# below, which lives as long as the process, and tells the instances apart by their
+# componentEnvironment; NULL (FMPy's default callbacks) goes to FMPy's printLogMessage.
+_logged: "weakref.WeakValueDictionary[int, Logged]" = weakref.WeakValueDictionary()
+_environments = itertools.count(1)
+
+
+def _dispatch(env, instance, status, category, message):
+    target = _logged.get(env) if env else None
+    if target is None:
+        printLogMessage(env, instance, status, category, message)
+    else:
+        target.messages.append((status, category.decode(), message.decode()))
+
+
+_DISPATCH = fmi2CallbackLoggerTYPE(_dispatch)
+
+
 class Logged:
     """FMI callbacks whose logger keeps (status, category, message)."""
 
     def __init__(self):
         self.messages = []
-
-        def log(env, instance, status, category, message):
-            self.messages.append((status, category.decode(), message.decode()))
-
+        self.environment = next(_environments)
+        _logged[self.environment] = self
         self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = fmi2CallbackLoggerTYPE(log)
+        self.callbacks.logger = _DISPATCH
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self.callbacks.componentEnvironment = self.environment
         # FMPy's native proxy formats the variadic message before Python sees it.
         addLoggerProxy(byref(self.callbacks))
 
