@@ -21,8 +21,22 @@ RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked -q
 echo "== release build of the programs the Python tests run (pendubot, pendubot-adrc-service)"
 cargo build --release --locked -p pendubot-cli -p service-programs
 export ADRC_BIN_DIR="${CARGO_TARGET_DIR:-target}/release"
-echo "== FMUs: target/fmu/*.fmu (the Python tests load them)"
+echo "== FMUs: target/fmu/*.fmu with linux64 and win64 binaries (the Python tests load them)"
 cargo run --release --locked -q -p fmu-package
+
+echo "== win64: the FMUs' own tests (conformance, hostile input, ...) on the packaged DLLs, under Wine"
+target="${CARGO_TARGET_DIR:-target}"
+unpacked="$target/win64/unpacked-fmus"
+rm -rf "$unpacked"
+for model in PendubotADRC PendubotPlant PendubotPushes; do
+  python3 -m zipfile -e "$target/fmu/$model.fmu" "$unpacked/$model"
+done
+PENDUBOT_UNPACKED_FMUS="$(cd "$unpacked" && pwd)" bash scripts/cargo-win64 test --release --locked -p fmu-adrc -p fmu-plant -p fmu-pushes
+echo "== win64 and linux64: the programs tests/python/test_win64.py runs on both (under Wine for win64)"
+for cargo_for in "cargo" "bash scripts/cargo-win64"; do
+  $cargo_for build --release --locked -q -p fmu-import --example replay -p plant --example trig_bits
+  $cargo_for build --release --locked -q -p fmi-crate-importer --features importer
+done
 
 echo "== pytest tests/python"
 set +e
