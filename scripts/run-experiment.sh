@@ -8,5 +8,5 @@ bash scripts/setup.sh
 # Without the service clients (pendubot-cli's feature `service`, zenoh and iceoryx2),
 # which this job does not use: the first build is much shorter. This target/release/
 # pendubot has no --controller zenoh|iceoryx2; `cargo build --release -p pendubot-cli`
-# (scripts/test.sh does) builds the one with them.
+# (or scripts/test.sh's cargo test) builds the one with them.
 cargo run --release --locked -q -p pendubot-cli --no-default-features --bin pendubot -- run "$@"
