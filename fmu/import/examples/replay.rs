@@ -22,95 +22,80 @@
 
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
-use std::process::ExitCode;
 
+use anyhow::{anyhow, Context, Result};
+use clap::Parser;
 use fmu_import::{Fmu, Instance};
 
-/// The command line (see the module docs).
-#[derive(Debug, Default)]
+/// Replays the measurements of a trace.csv into a controller FMU and writes the
+/// bits of the torques it returns (see the example's docs).
+#[derive(Debug, Parser)]
+#[command(group(clap::ArgGroup::new("crossing").args(["save_state_at", "resume_at"]).requires("state")))]
 struct Args {
+    /// The controller FMU: a .fmu, an unpacked FMU, or its binaries/<platform> library.
+    #[arg(long)]
     fmu: PathBuf,
+    /// A `pendubot run` trace.csv: its columns theta1, theta2 are fed at each sample.
+    #[arg(long)]
     measurements: PathBuf,
+    /// Where the torques go: one line per sample, `k` and τ1's 16 hexadecimal digits.
+    #[arg(long)]
     out: PathBuf,
+    /// Serialize the FMU state into --state after sample K − 1, and run on.
+    #[arg(long, value_name = "K")]
     save_state_at: Option<usize>,
+    /// Start from the FMU state in --state at sample K.
+    #[arg(long, value_name = "K")]
     resume_at: Option<usize>,
+    /// The file of the serialized FMU state.
+    #[arg(long, value_name = "FILE", requires = "crossing")]
     state: Option<PathBuf>,
 }
 
-fn parse_args() -> Result<Args, String> {
-    let mut args = Args::default();
-    let mut it = std::env::args().skip(1);
-    while let Some(flag) = it.next() {
-        let mut value = || it.next().ok_or_else(|| format!("{flag} needs a value"));
-        let sample = |v: String| v.parse().map_err(|e| format!("{flag} {v}: {e}"));
-        match flag.as_str() {
-            "--fmu" => args.fmu = value()?.into(),
-            "--measurements" => args.measurements = value()?.into(),
-            "--out" => args.out = value()?.into(),
-            "--save-state-at" => args.save_state_at = Some(sample(value()?)?),
-            "--resume-at" => args.resume_at = Some(sample(value()?)?),
-            "--state" => args.state = Some(value()?.into()),
-            other => return Err(format!("unknown argument {other} (see the example's docs)")),
-        }
-    }
-    for (name, path) in [
-        ("--fmu", &args.fmu),
-        ("--measurements", &args.measurements),
-        ("--out", &args.out),
-    ] {
-        if path.as_os_str().is_empty() {
-            return Err(format!("{name} is required"));
-        }
-    }
-    let state_flags = usize::from(args.save_state_at.is_some()) + usize::from(args.resume_at.is_some());
-    if state_flags > 1 || (state_flags == 1) != args.state.is_some() {
-        return Err("--state goes with one of --save-state-at and --resume-at".into());
-    }
-    Ok(args)
-}
-
 /// θ1, θ2 of each row of a trace.csv.
-fn read_measurements(path: &PathBuf) -> Result<Vec<[f64; 2]>, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+fn read_measurements(path: &PathBuf) -> Result<Vec<[f64; 2]>> {
+    let text = std::fs::read_to_string(path).with_context(|| path.display().to_string())?;
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
     let column = |name: &str| {
         header
             .iter()
             .position(|c| *c == name)
-            .ok_or_else(|| format!("{}: no column {name}", path.display()))
+            .ok_or_else(|| anyhow!("{}: no column {name}", path.display()))
     };
     let (i1, i2) = (column("theta1")?, column("theta2")?);
     lines
         .enumerate()
         .map(|(row, line)| {
             let fields: Vec<&str> = line.split(',').collect();
-            let read = |i: usize| -> Result<f64, String> {
+            let read = |i: usize| -> Result<f64> {
                 fields
                     .get(i)
                     .and_then(|f| f.parse().ok())
-                    .ok_or_else(|| format!("{}: row {}: not a number in column {i}", path.display(), row + 2))
+                    .ok_or_else(|| anyhow!("{}: row {}: not a number in column {i}", path.display(), row + 2))
             };
             Ok([read(i1)?, read(i2)?])
         })
         .collect()
 }
 
-fn fmi(what: &str) -> impl FnOnce(fmu_import::CallError) -> String + '_ {
-    move |e| format!("{what}: {e}")
+/// An FMI call's error, with the function's name.
+fn fmi(what: &str) -> impl FnOnce(fmu_import::CallError) -> anyhow::Error + '_ {
+    move |e| anyhow!("{what}: {e}")
 }
 
-fn run(args: &Args) -> Result<(), String> {
+fn main() -> Result<()> {
+    let args = Args::parse();
     let measurements = read_measurements(&args.measurements)?;
-    let fmu = Fmu::load(&args.fmu).map_err(|e| format!("{}: {e}", args.fmu.display()))?;
+    let fmu = Fmu::load(&args.fmu).with_context(|| args.fmu.display().to_string())?;
     let h = fmu
         .description()
         .default_experiment
         .map(|(_, _, step)| step)
-        .ok_or("the FMU has no DefaultExperiment step size")?;
+        .context("the FMU has no DefaultExperiment step size")?;
     let vr = |name: &str| {
         fmu.real_vr(name)
-            .ok_or_else(|| format!("the FMU has no Real {name}"))
+            .ok_or_else(|| anyhow!("the FMU has no Real {name}"))
     };
     let (theta1, theta2, tau1) = (vr("theta1")?, vr("theta2")?, vr("tau1")?);
 
@@ -124,7 +109,7 @@ fn run(args: &Args) -> Result<(), String> {
 
     let first = args.resume_at.unwrap_or(0);
     if let (Some(_), Some(path)) = (args.resume_at, &args.state) {
-        let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let bytes = std::fs::read(path).with_context(|| path.display().to_string())?;
         let state = c
             .deserialize_state(&bytes)
             .map_err(fmi("fmi2DeSerializeFMUstate"))?;
@@ -132,7 +117,7 @@ fn run(args: &Args) -> Result<(), String> {
         c.free_state(state).map_err(fmi("fmi2FreeFMUstate"))?;
     }
 
-    let file = std::fs::File::create(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    let file = std::fs::File::create(&args.out).with_context(|| args.out.display().to_string())?;
     let mut out = BufWriter::new(file);
     for (k, [t1, t2]) in measurements.iter().enumerate().skip(first) {
         if args.save_state_at == Some(k) {
@@ -140,26 +125,16 @@ fn run(args: &Args) -> Result<(), String> {
             let state = c.get_state().map_err(fmi("fmi2GetFMUstate"))?;
             let bytes = c.serialize_state(&state).map_err(fmi("fmi2SerializeFMUstate"))?;
             c.free_state(state).map_err(fmi("fmi2FreeFMUstate"))?;
-            std::fs::write(path, bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+            std::fs::write(path, bytes).with_context(|| path.display().to_string())?;
         }
         c.set_real(&[theta1, theta2], &[*t1, *t2])
             .map_err(fmi("fmi2SetReal"))?;
         let mut tau = [0.0];
         c.get_real(&[tau1], &mut tau).map_err(fmi("fmi2GetReal"))?;
-        writeln!(out, "{k} {:016x}", tau[0].to_bits()).map_err(|e| e.to_string())?;
+        writeln!(out, "{k} {:016x}", tau[0].to_bits())?;
         c.do_step(k as f64 * h, h).map_err(fmi("fmi2DoStep"))?;
     }
-    out.flush().map_err(|e| e.to_string())?;
+    out.flush()?;
     c.terminate().map_err(fmi("fmi2Terminate"))?;
     Ok(())
-}
-
-fn main() -> ExitCode {
-    match parse_args().and_then(|args| run(&args)) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("replay: {e}");
-            ExitCode::FAILURE
-        }
-    }
 }
