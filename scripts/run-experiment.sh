@@ -4,7 +4,7 @@
 # `pendubot run` (e.g. --duration 10, --config my.toml, --out DIR).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh
+bash scripts/setup.sh experiment
 # Without the service clients (pendubot-cli's feature `service`, zenoh and iceoryx2),
 # which this job does not use: the first build is much shorter. This target/release/
 # pendubot has no --controller zenoh|iceoryx2; `cargo build --release -p pendubot-cli`

@@ -1,6 +1,13 @@
 #!/usr/bin/env bash
-# Installs what the project needs on a fresh Debian machine, and nothing twice:
-#   - the Debian packages of scripts/apt-packages.txt that are missing;
+# Installs what the project needs on a fresh Debian machine, and nothing twice.
+#
+#   bash scripts/setup.sh              # everything scripts/test.sh needs
+#   bash scripts/setup.sh experiment   # only what the main job builds with
+#
+# For every command, the Debian packages of scripts/apt-packages.txt that are missing.
+# For the tests, also:
+#   - those of scripts/apt-packages-test.txt (the importers, the networked tests, the
+#     win64 toolchain and Wine);
 #   - the Python virtual environment .venv with tests/python/requirements.txt
 #     (re-installed only when that file changes);
 #   - the cargo tools the tests and the FMU packaging use.
@@ -8,13 +15,22 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+case "${1:-test}" in
+  test) lists=(scripts/apt-packages.txt scripts/apt-packages-test.txt) ;;
+  experiment) lists=(scripts/apt-packages.txt) ;;
+  *)
+    echo "setup: unknown job '$1' (give nothing for the tests, or 'experiment' for the main job)" >&2
+    exit 2
+    ;;
+esac
+
 export DEBIAN_FRONTEND=noninteractive
 
 # --- Debian packages -------------------------------------------------------
-mapfile -t wanted < <(grep -v '^\s*#' scripts/apt-packages.txt | tr -s ' \t' '\n' | grep -v '^$')
+mapfile -t wanted < <(cat "${lists[@]}" | grep -v '^\s*#' | tr -s ' \t' '\n' | grep -v '^$')
 missing=()
-# python3-venv only where the python3 on PATH cannot make a virtual environment.
-if ! python3 -c "import venv, ensurepip" >/dev/null 2>&1; then
+# python3-venv only where the tests' python3 on PATH cannot make a virtual environment.
+if [ "${1:-test}" = test ] && ! python3 -c "import venv, ensurepip" >/dev/null 2>&1; then
   wanted+=(python3-venv)
 fi
 # An entry is a package name, or name=version for a package pinned to that version.
@@ -34,6 +50,11 @@ if [ ${#missing[@]} -gt 0 ]; then
   [ "$(id -u)" -ne 0 ] && sudo_cmd="sudo"
   $sudo_cmd apt-get update -qq </dev/null
   $sudo_cmd apt-get install -y -qq --no-install-recommends "${missing[@]}" </dev/null
+fi
+
+# The main job needs nothing more.
+if [ "${1:-test}" = experiment ]; then
+  exit 0
 fi
 
 # The win64 FMUs (scripts/cargo-win64) build std from source with Debian's rustc-web,
